@@ -1,0 +1,62 @@
+//! The one error type user input can produce.
+//!
+//! Every validation failure names the field (a dotted path such as `vehicle.wheels[3].mass_kg`)
+//! and says what is allowed, so the CLI, the page and the URL decoder can all show it verbatim.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputError {
+    pub field: String,
+    pub message: String,
+}
+
+impl InputError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// Prefixes the field path, so nested validators can report `setup.road.speed_kmh`.
+    pub fn within(mut self, parent: &str) -> Self {
+        self.field = if self.field.is_empty() {
+            parent.to_string()
+        } else {
+            format!("{parent}.{}", self.field)
+        };
+        self
+    }
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.field, self.message)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+/// Checks `lo <= value <= hi` and finiteness, naming the field and the unit in the message.
+pub fn check_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<(), InputError> {
+    if !value.is_finite() || value < lo || value > hi {
+        return Err(InputError::new(
+            field,
+            format!("must be a number from {lo} to {hi} {unit}, got {value}").trim_end().to_string(),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks `0 < value <= hi` and finiteness.
+pub fn check_positive(field: &str, value: f64, hi: f64, unit: &str) -> Result<(), InputError> {
+    if !value.is_finite() || value <= 0.0 || value > hi {
+        return Err(InputError::new(
+            field,
+            format!("must be a positive number up to {hi} {unit}, got {value}"),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,195 @@
+//! A small FFT whose every bit is fixed by this file.
+//!
+//! Why not `rustfft`: its planner picks SIMD kernels by the CPU it finds and computes its
+//! twiddles with `std`'s `sin`/`cos`, which call the platform's libm natively and another
+//! implementation in wasm. Either breaks the promise that native and wasm give the same bits.
+//! Here the twiddles come from `libm` and the butterflies are plain IEEE arithmetic in a fixed
+//! order. Sizes are any product of primes; the evaluators only ask for 2-, 3- and 5-smooth ones.
+
+use num_complex::Complex64;
+use std::f64::consts::PI;
+
+/// A synthesis plan for one size: `out[j] = Σ_k x[k] e^{+2πi jk/n}` (no 1/n factor).
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    n: usize,
+    /// `e^{+2πi k/n}` for k in 0..n.
+    twiddle: Vec<Complex64>,
+    /// Bit-reversal permutation when n is a power of two; empty otherwise.
+    bitrev: Vec<usize>,
+    factors: Vec<usize>,
+}
+
+impl Synthesis {
+    pub fn new(n: usize) -> Synthesis {
+        let n = n.max(1);
+        let twiddle = (0..n)
+            .map(|k| {
+                let a = 2.0 * PI * k as f64 / n as f64;
+                Complex64::new(libm::cos(a), libm::sin(a))
+            })
+            .collect();
+        let bitrev = if n.is_power_of_two() {
+            let bits = n.trailing_zeros();
+            (0..n)
+                .map(|i| if bits == 0 { 0 } else { i.reverse_bits() >> (usize::BITS - bits) })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Synthesis {
+            n,
+            twiddle,
+            bitrev,
+            factors: factorise(n),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Transforms `data` (length n) in place.
+    pub fn run(&self, data: &mut [Complex64]) {
+        debug_assert_eq!(data.len(), self.n);
+        if !self.bitrev.is_empty() {
+            self.radix2(data);
+        } else {
+            let input = data.to_vec();
+            self.mixed(&input, 1, data, 0);
+        }
+    }
+
+    fn radix2(&self, data: &mut [Complex64]) {
+        let n = self.n;
+        for i in 0..n {
+            let j = self.bitrev[i];
+            if j > i {
+                data.swap(i, j);
+            }
+        }
+        let mut len = 2;
+        while len <= n {
+            let half = len / 2;
+            let step = n / len;
+            for start in (0..n).step_by(len) {
+                for k in 0..half {
+                    let w = self.twiddle[k * step];
+                    let a = data[start + k];
+                    let b = data[start + k + half] * w;
+                    data[start + k] = a + b;
+                    data[start + k + half] = a - b;
+                }
+            }
+            len *= 2;
+        }
+    }
+
+    /// Recursive decimation in time: `out` gets the transform of `input[0], input[stride], …`
+    /// of length `n / (product of the factors consumed so far)`.
+    fn mixed(&self, input: &[Complex64], stride: usize, out: &mut [Complex64], depth: usize) {
+        let m = out.len();
+        if m == 1 {
+            out[0] = input[0];
+            return;
+        }
+        let p = self.factors[depth];
+        let q = m / p;
+        // Sub-transforms of the p interleaved subsequences, stored one after another.
+        let mut sub = vec![Complex64::new(0.0, 0.0); m];
+        for r in 0..p {
+            self.mixed(&input[r * stride..], stride * p, &mut sub[r * q..(r + 1) * q], depth + 1);
+        }
+        // Twiddle step for size m is n/m in the size-n table.
+        let tw = self.n / m;
+        for k in 0..q {
+            for s in 0..p {
+                let j = k + s * q;
+                let mut acc = Complex64::new(0.0, 0.0);
+                for r in 0..p {
+                    acc += sub[r * q + k] * self.twiddle[(r * j * tw) % self.n];
+                }
+                out[j] = acc;
+            }
+        }
+    }
+}
+
+fn factorise(mut n: usize) -> Vec<usize> {
+    let mut f = Vec::new();
+    let mut p = 2;
+    while n > 1 {
+        while n % p == 0 {
+            f.push(p);
+            n /= p;
+        }
+        p += 1;
+        if p * p > n && n > 1 {
+            f.push(n);
+            break;
+        }
+    }
+    f
+}
+
+/// Smallest 2-, 3- and 5-smooth number at least `n`: sizes the mixed-radix path handles well.
+pub fn smooth_at_least(n: usize) -> usize {
+    let mut m = n.max(1);
+    loop {
+        let mut r = m;
+        for p in [2, 3, 5] {
+            while r % p == 0 {
+                r /= p;
+            }
+        }
+        if r == 1 {
+            return m;
+        }
+        m += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn direct(x: &[Complex64]) -> Vec<Complex64> {
+        let n = x.len();
+        (0..n)
+            .map(|j| {
+                (0..n)
+                    .map(|k| {
+                        let a = 2.0 * PI * (j * k % n) as f64 / n as f64;
+                        x[k] * Complex64::new(a.cos(), a.sin())
+                    })
+                    .sum()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn matches_the_direct_sum_for_smooth_prime_and_power_of_two_sizes() {
+        for n in [1, 2, 8, 64, 12, 45, 60, 7, 49, 100] {
+            let x: Vec<Complex64> = (0..n)
+                .map(|k| Complex64::new((k as f64 * 0.37).sin(), (k as f64 * 1.3).cos()))
+                .collect();
+            let mut y = x.clone();
+            Synthesis::new(n).run(&mut y);
+            let z = direct(&x);
+            for j in 0..n {
+                assert!((y[j] - z[j]).norm() < 1e-10 * n as f64, "n = {n}, j = {j}");
+            }
+        }
+    }
+
+    #[test]
+    fn smooth_sizes() {
+        assert_eq!(smooth_at_least(5101), 5120);
+        assert_eq!(smooth_at_least(7), 8);
+        assert_eq!(smooth_at_least(1), 1);
+    }
+}

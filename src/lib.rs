@@ -1,0 +1,16 @@
+//! trackride: stiffness and damping allocation for the road wheels of a multi-axle tracked
+//! vehicle, after the multi-index PSO method of the paper in `shared/paper`, with the gaps
+//! filled by `shared/SPEC.md`.
+//!
+//! The physics core is plain Rust with no web dependency; `web` holds the thin wasm bindings.
+
+pub mod error;
+pub mod fft;
+pub mod indexes;
+pub mod linalg;
+pub mod model;
+pub mod response;
+pub mod road;
+pub mod vehicle;
+
+pub use error::InputError;

@@ -1,0 +1,841 @@
+//! Global-best particle swarm optimiser (SPEC §8) with feasibility-rule ranking (SPEC §5).
+//!
+//! The swarm is driven by ask/tell rather than by owning the objective, because the objective
+//! is expensive and may run elsewhere: a web worker runs a chunk of iterations, reports
+//! progress, serialises the swarm and carries on later. For that to be trustworthy the whole
+//! state, random stream included, round-trips exactly, and every arithmetic step is plain IEEE
+//! `f64` with a fixed order of random draws, so a seed gives bit-identical runs natively and in
+//! wasm.
+
+use crate::error::InputError;
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Tuning of the swarm. The defaults are the SPEC §8 values, which reproduce the paper's
+/// convergence in about 120 iterations; missing fields in JSON fall back to them so a saved
+/// setup stays valid when a field is added.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PsoSettings {
+    /// Swarm size.
+    pub particles: usize,
+    /// Hard cap on generations; also the span over which the inertia falls.
+    pub max_iterations: usize,
+    /// Inertia at the first move: high, so the swarm explores first.
+    pub inertia_start: f64,
+    /// Inertia at the last move: low, so the swarm settles.
+    pub inertia_end: f64,
+    /// Cognitive weight (pull towards each particle's own best).
+    pub c1: f64,
+    /// Social weight (pull towards the swarm's best).
+    pub c2: f64,
+    /// Largest velocity component as a fraction of that variable's range; keeps an
+    /// exploring particle from jumping across the whole box in one step.
+    pub velocity_clamp: f64,
+    /// Window, in iterations, over which too little progress stops the run.
+    pub stall_iterations: usize,
+    /// Relative improvement over the window below which the run counts as stalled.
+    pub stall_tolerance: f64,
+}
+
+impl Default for PsoSettings {
+    fn default() -> Self {
+        Self {
+            particles: 40,
+            max_iterations: 200,
+            inertia_start: 0.9,
+            inertia_end: 0.4,
+            c1: 2.0,
+            c2: 2.0,
+            velocity_clamp: 0.2,
+            stall_iterations: 40,
+            stall_tolerance: 1e-6,
+        }
+    }
+}
+
+fn check_count(field: &str, value: usize, lo: usize, hi: usize) -> Result<(), InputError> {
+    if value < lo || value > hi {
+        return Err(InputError::new(
+            field,
+            format!("must be a whole number from {lo} to {hi}, got {value}"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_closed(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), InputError> {
+    // Written so that NaN fails as well.
+    if !(value >= lo && value <= hi) {
+        return Err(InputError::new(
+            field,
+            format!("must be a number from {lo} to {hi} inclusive, got {value}"),
+        ));
+    }
+    Ok(())
+}
+
+impl PsoSettings {
+    /// Rejects settings that would make the swarm meaningless or unbounded in cost, so the
+    /// user sees which field is wrong before a long run starts instead of a silent bad run.
+    pub fn validate(&self) -> Result<(), InputError> {
+        check_count("pso.particles", self.particles, 2, 1000)?;
+        check_count("pso.max_iterations", self.max_iterations, 1, 100_000)?;
+        check_closed("pso.inertia_start", self.inertia_start, 0.0, 1.5)?;
+        check_closed("pso.inertia_end", self.inertia_end, 0.0, 1.5)?;
+        check_closed("pso.c1", self.c1, 0.0, 4.0)?;
+        check_closed("pso.c2", self.c2, 0.0, 4.0)?;
+        if !(self.velocity_clamp > 0.0 && self.velocity_clamp <= 1.0) {
+            return Err(InputError::new(
+                "pso.velocity_clamp",
+                format!(
+                    "must be a fraction of the range greater than 0 and at most 1, got {}",
+                    self.velocity_clamp
+                ),
+            ));
+        }
+        check_count("pso.stall_iterations", self.stall_iterations, 1, 100_000)?;
+        if !(self.stall_tolerance >= 0.0 && self.stall_tolerance < 1.0) {
+            return Err(InputError::new(
+                "pso.stall_tolerance",
+                format!(
+                    "must be a relative tolerance from 0 (inclusive) to 1 (exclusive), got {}",
+                    self.stall_tolerance
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Inertia for the move after the `k`-th evaluated generation (0-based): linear from
+    /// `inertia_start` at the first move to `inertia_end` at the last one the cap allows.
+    pub fn inertia(&self, k: usize) -> f64 {
+        if self.max_iterations <= 1 {
+            return self.inertia_start;
+        }
+        let t = (k.min(self.max_iterations - 1)) as f64 / (self.max_iterations - 1) as f64;
+        self.inertia_start + (self.inertia_end - self.inertia_start) * t
+    }
+}
+
+/// The search box. Particles never leave it, so every evaluated point is a valid design.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Bounds {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+impl Bounds {
+    /// Builds and validates in one step, so a `Bounds` from here is always usable.
+    pub fn new(lo: Vec<f64>, hi: Vec<f64>) -> Result<Self, InputError> {
+        let b = Self { lo, hi };
+        b.validate()?;
+        Ok(b)
+    }
+
+    /// The fields are public (for serde and literals), so the swarm re-checks them: a box with
+    /// an empty, inverted or infinite side would give NaN or infinite velocities. Indexes in
+    /// the messages are 0-based.
+    pub fn validate(&self) -> Result<(), InputError> {
+        if self.lo.is_empty() {
+            return Err(InputError::new(
+                "bounds.lo",
+                "needs at least one variable",
+            ));
+        }
+        if self.lo.len() != self.hi.len() {
+            return Err(InputError::new(
+                "bounds.hi",
+                format!(
+                    "must have as many entries as bounds.lo ({}), got {}",
+                    self.lo.len(),
+                    self.hi.len()
+                ),
+            ));
+        }
+        for (j, (&lo, &hi)) in self.lo.iter().zip(&self.hi).enumerate() {
+            if !lo.is_finite() {
+                return Err(InputError::new(
+                    format!("bounds.lo[{j}]"),
+                    format!("must be a finite number, got {lo}"),
+                ));
+            }
+            if !hi.is_finite() {
+                return Err(InputError::new(
+                    format!("bounds.hi[{j}]"),
+                    format!("must be a finite number, got {hi}"),
+                ));
+            }
+            if lo >= hi {
+                return Err(InputError::new(
+                    format!("bounds.hi[{j}]"),
+                    format!("must be greater than bounds.lo[{j}] = {lo}, got {hi}"),
+                ));
+            }
+            if !(hi - lo).is_finite() {
+                return Err(InputError::new(
+                    format!("bounds.hi[{j}]"),
+                    format!("the range hi - lo must be finite, got {lo} to {hi}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of design variables.
+    pub fn dimension(&self) -> usize {
+        self.lo.len()
+    }
+
+    /// Moves a point into the box, so a restart point from an older, wider search is usable.
+    pub fn clamp(&self, x: &[f64]) -> Vec<f64> {
+        x.iter()
+            .zip(self.lo.iter().zip(&self.hi))
+            .map(|(&v, (&lo, &hi))| v.max(lo).min(hi))
+            .collect()
+    }
+}
+
+/// An evaluated point. `violation <= 0` means feasible (SPEC §5: the violation is a number,
+/// a sum of excesses, never an error).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    pub position: Vec<f64>,
+    pub value: f64,
+    pub violation: f64,
+}
+
+impl Candidate {
+    pub fn is_feasible(&self) -> bool {
+        is_feasible(self.violation)
+    }
+
+    /// Feasibility-rule comparison, see [`better`].
+    pub fn is_better_than(&self, other: &Candidate) -> bool {
+        better(
+            (self.value, self.violation),
+            (other.value, other.violation),
+        )
+    }
+}
+
+/// A violation of zero or less is feasible. Negative values are accepted because a
+/// constraint written as `g(x) <= 0` naturally yields them; NaN is not feasible.
+pub fn is_feasible(violation: f64) -> bool {
+    violation <= 0.0
+}
+
+/// Whether `a = (value, violation)` ranks strictly ahead of `b` under the SPEC §5 feasibility
+/// rules: feasible beats infeasible, two infeasible ones are ranked by violation, two feasible
+/// ones by value. A NaN in either number ranks last, so a failed evaluation can never become
+/// a best; anything that is not NaN beats it. Ties are not "better", so the incumbent stays,
+/// which keeps the run independent of evaluation noise at the last bit.
+pub fn better(a: (f64, f64), b: (f64, f64)) -> bool {
+    let a_bad = a.0.is_nan() || a.1.is_nan();
+    let b_bad = b.0.is_nan() || b.1.is_nan();
+    if a_bad {
+        return false;
+    }
+    if b_bad {
+        return true;
+    }
+    match (is_feasible(a.1), is_feasible(b.1)) {
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => a.1 < b.1,
+        (true, true) => a.0 < b.0,
+    }
+}
+
+/// Why a swarm stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StopReason {
+    /// `max_iterations` generations were evaluated.
+    MaxIterations,
+    /// The feasible best improved by no more than `stall_tolerance` (relative) over the last
+    /// `stall_iterations` generations.
+    Stalled,
+}
+
+impl fmt::Display for StopReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StopReason::MaxIterations => write!(f, "reached the iteration limit"),
+            StopReason::Stalled => write!(f, "stalled"),
+        }
+    }
+}
+
+/// Uniform in [0, 1) from the top 53 bits. Spelled out rather than taken from `rand`'s
+/// distributions so the mapping from the ChaCha stream is fixed by this file, not by a
+/// dependency version.
+fn uniform(rng: &mut ChaCha8Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// The whole optimiser state. It serialises completely (the random stream as seed plus word
+/// position), so a run can be suspended and resumed with a bit-identical outcome.
+///
+/// Serialised floats are written as shortest round-trip decimal strings (`"0.1"`, `"NaN"`,
+/// `"-inf"`) and the 64/128-bit integers as decimal strings: JSON numbers cannot hold NaN or
+/// infinities, serde_json's default float parser is not guaranteed to be exact, and
+/// JavaScript numbers cannot hold every `u64`. Deserialising checks the state's consistency,
+/// so a corrupted blob gives an error rather than a panic later.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(into = "wire::SwarmWire", try_from = "wire::SwarmWire")]
+pub struct Swarm {
+    settings: PsoSettings,
+    bounds: Bounds,
+    seed: u64,
+    rng: ChaCha8Rng,
+    positions: Vec<Vec<f64>>,
+    velocities: Vec<Vec<f64>>,
+    /// Empty until the first `tell`, then one per particle.
+    personal: Vec<Candidate>,
+    best: Option<Candidate>,
+    iteration: usize,
+    history: Vec<f64>,
+    history_violation: Vec<f64>,
+    stop: Option<StopReason>,
+}
+
+impl Swarm {
+    /// A swarm with positions uniform in the box and velocities uniform in ±clamp·range.
+    pub fn new(settings: PsoSettings, bounds: Bounds, seed: u64) -> Result<Self, InputError> {
+        Self::with_seeds(settings, bounds, seed, &[])
+    }
+
+    /// Like [`Swarm::new`], but the first particles start at the given points (clamped into
+    /// the box), so a search can restart from a known good design instead of rediscovering
+    /// it. The random stream is the same as for `new` with the same seed; only the replaced
+    /// positions differ.
+    pub fn with_seeds(
+        settings: PsoSettings,
+        bounds: Bounds,
+        seed: u64,
+        initial: &[Vec<f64>],
+    ) -> Result<Self, InputError> {
+        settings.validate()?;
+        bounds.validate()?;
+        let n = settings.particles;
+        let d = bounds.dimension();
+        if initial.len() > n {
+            return Err(InputError::new(
+                "initial",
+                format!(
+                    "at most one starting point per particle ({n}), got {}",
+                    initial.len()
+                ),
+            ));
+        }
+        for (i, x) in initial.iter().enumerate() {
+            if x.len() != d {
+                return Err(InputError::new(
+                    format!("initial[{i}]"),
+                    format!("must have {d} coordinates, got {}", x.len()),
+                ));
+            }
+            if let Some(j) = x.iter().position(|v| !v.is_finite()) {
+                return Err(InputError::new(
+                    format!("initial[{i}][{j}]"),
+                    format!("must be a finite number, got {}", x[j]),
+                ));
+            }
+        }
+
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut positions = Vec::with_capacity(n);
+        let mut velocities = Vec::with_capacity(n);
+        for _ in 0..n {
+            let mut x = Vec::with_capacity(d);
+            let mut v = Vec::with_capacity(d);
+            for j in 0..d {
+                let (lo, hi) = (bounds.lo[j], bounds.hi[j]);
+                let range = hi - lo;
+                // Rounding can land lo + u·range on hi; keep it inside.
+                x.push((lo + uniform(&mut rng) * range).min(hi));
+                let vmax = settings.velocity_clamp * range;
+                v.push((2.0 * uniform(&mut rng) - 1.0) * vmax);
+            }
+            positions.push(x);
+            velocities.push(v);
+        }
+        for (i, x) in initial.iter().enumerate() {
+            positions[i] = bounds.clamp(x);
+        }
+
+        Ok(Self {
+            settings,
+            bounds,
+            seed,
+            rng,
+            positions,
+            velocities,
+            personal: Vec::new(),
+            best: None,
+            iteration: 0,
+            history: Vec::new(),
+            history_violation: Vec::new(),
+            stop: None,
+        })
+    }
+
+    /// The points to evaluate this generation, one per particle, in the order `tell` expects
+    /// the results. After the swarm stops they are the last points evaluated.
+    pub fn ask(&self) -> &[Vec<f64>] {
+        &self.positions
+    }
+
+    /// Feeds back `(objective value, violation)` for every point from [`Swarm::ask`], in the
+    /// same order, then moves the swarm unless it has stopped. NaN results are allowed and rank
+    /// last. A wrong count, or a call after the swarm stopped, is an error and leaves the
+    /// state unchanged.
+    pub fn tell(&mut self, results: &[(f64, f64)]) -> Result<(), InputError> {
+        if let Some(reason) = self.stop {
+            return Err(InputError::new(
+                "results",
+                format!("the swarm has already stopped ({reason}); start a new one"),
+            ));
+        }
+        let n = self.positions.len();
+        if results.len() != n {
+            return Err(InputError::new(
+                "results",
+                format!(
+                    "expected one (value, violation) pair per particle ({n}), got {}",
+                    results.len()
+                ),
+            ));
+        }
+
+        if self.personal.is_empty() {
+            self.personal = self
+                .positions
+                .iter()
+                .zip(results)
+                .map(|(x, &(value, violation))| Candidate {
+                    position: x.clone(),
+                    value,
+                    violation,
+                })
+                .collect();
+        } else {
+            for ((p, x), &r) in self.personal.iter_mut().zip(&self.positions).zip(results) {
+                if better(r, (p.value, p.violation)) {
+                    p.position.clone_from(x);
+                    p.value = r.0;
+                    p.violation = r.1;
+                }
+            }
+        }
+
+        // Index order and strict comparison make the winner among ties the lowest index.
+        let mut best_index = None;
+        let mut best_key = self
+            .best
+            .as_ref()
+            .map_or((f64::NAN, f64::NAN), |b| (b.value, b.violation));
+        for (i, p) in self.personal.iter().enumerate() {
+            if better((p.value, p.violation), best_key) {
+                best_key = (p.value, p.violation);
+                best_index = Some(i);
+            }
+        }
+        if let Some(i) = best_index {
+            self.best = Some(self.personal[i].clone());
+        }
+
+        let (value, violation) = self
+            .best
+            .as_ref()
+            .map_or((f64::INFINITY, f64::INFINITY), |b| (b.value, b.violation));
+        self.history.push(value);
+        self.history_violation.push(violation);
+        let k = self.iteration;
+        self.iteration += 1;
+
+        if self.stalled() {
+            self.stop = Some(StopReason::Stalled);
+        } else if self.iteration >= self.settings.max_iterations {
+            self.stop = Some(StopReason::MaxIterations);
+        } else {
+            self.advance(self.settings.inertia(k));
+        }
+        Ok(())
+    }
+
+    /// Compares the best now with the best `stall_iterations` generations ago. The best is
+    /// monotone, so this is the total progress over the window. Only a feasible best can
+    /// stall: while infeasible, the swarm is still looking for the feasible region and a flat
+    /// objective says nothing.
+    fn stalled(&self) -> bool {
+        let window = self.settings.stall_iterations;
+        let t = self.history.len();
+        if t <= window {
+            return false;
+        }
+        let (old, old_violation) = (self.history[t - 1 - window], self.history_violation[t - 1 - window]);
+        let (new, new_violation) = (self.history[t - 1], self.history_violation[t - 1]);
+        if !is_feasible(old_violation) || !is_feasible(new_violation) {
+            return false;
+        }
+        old == new
+            || (old - new).abs() <= self.settings.stall_tolerance * old.abs().max(f64::MIN_POSITIVE)
+    }
+
+    /// One velocity and position update. The draw order (particle, then dimension, r1 then r2)
+    /// is part of the reproducibility contract. A clamped coordinate loses that velocity
+    /// component so the particle does not keep pushing against the wall.
+    fn advance(&mut self, inertia: f64) {
+        let s = &self.settings;
+        let global = self.best.as_ref().map(|b| b.position.as_slice());
+        for ((x, v), p) in self
+            .positions
+            .iter_mut()
+            .zip(self.velocities.iter_mut())
+            .zip(&self.personal)
+        {
+            for j in 0..x.len() {
+                let r1 = uniform(&mut self.rng);
+                let r2 = uniform(&mut self.rng);
+                let (lo, hi) = (self.bounds.lo[j], self.bounds.hi[j]);
+                let vmax = s.velocity_clamp * (hi - lo);
+                let mut vj = inertia * v[j] + s.c1 * r1 * (p.position[j] - x[j]);
+                if let Some(g) = global {
+                    vj += s.c2 * r2 * (g[j] - x[j]);
+                }
+                vj = vj.max(-vmax).min(vmax);
+                let mut xj = x[j] + vj;
+                if xj < lo {
+                    xj = lo;
+                    vj = 0.0;
+                } else if xj > hi {
+                    xj = hi;
+                    vj = 0.0;
+                }
+                x[j] = xj;
+                v[j] = vj;
+            }
+        }
+    }
+
+    /// Runs up to `n_iterations` generations with a local objective returning
+    /// `(value, violation)`, and returns how many ran (fewer if the swarm stopped). This is
+    /// exactly `ask` then `tell` in a loop, so chunked and externally driven runs agree.
+    pub fn run_chunk(
+        &mut self,
+        n_iterations: usize,
+        mut f: impl FnMut(&[f64]) -> (f64, f64),
+    ) -> usize {
+        let mut done = 0;
+        while done < n_iterations && !self.is_done() {
+            let results: Vec<(f64, f64)> = self.positions.iter().map(|x| f(x)).collect();
+            if self.tell(&results).is_err() {
+                break;
+            }
+            done += 1;
+        }
+        done
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.stop.is_some()
+    }
+
+    pub fn stop_reason(&self) -> Option<StopReason> {
+        self.stop
+    }
+
+    /// Generations evaluated so far.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    /// Best point so far under the feasibility rules; `None` until some result was not NaN.
+    pub fn best(&self) -> Option<&Candidate> {
+        self.best.as_ref()
+    }
+
+    /// Best-so-far objective value after each generation (the convergence curve);
+    /// `+inf` while every result so far was NaN.
+    pub fn history(&self) -> &[f64] {
+        &self.history
+    }
+
+    /// Violation of the best-so-far after each generation, so the curve can show when the
+    /// swarm first became feasible.
+    pub fn history_violation(&self) -> &[f64] {
+        &self.history_violation
+    }
+
+    /// Each particle's own best; empty before the first `tell`.
+    pub fn personal_bests(&self) -> &[Candidate] {
+        &self.personal
+    }
+
+    pub fn settings(&self) -> &PsoSettings {
+        &self.settings
+    }
+
+    pub fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    pub fn particle_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    pub fn dimension(&self) -> usize {
+        self.bounds.dimension()
+    }
+}
+
+/// The serialised form of [`Swarm`]: exact text for every number that JSON or JavaScript
+/// could otherwise alter.
+mod wire {
+    use super::*;
+
+    const FORMAT: u32 = 1;
+
+    fn enc(x: f64) -> String {
+        // Debug formatting is the shortest decimal that parses back to the same bits.
+        format!("{x:?}")
+    }
+
+    fn enc_vec(v: &[f64]) -> Vec<String> {
+        v.iter().map(|&x| enc(x)).collect()
+    }
+
+    fn dec(field: &str, s: &str) -> Result<f64, InputError> {
+        s.parse::<f64>()
+            .map_err(|_| InputError::new(field, format!("is not a number: {s:?}")))
+    }
+
+    fn dec_vec(field: &str, v: &[String]) -> Result<Vec<f64>, InputError> {
+        v.iter()
+            .enumerate()
+            .map(|(i, s)| dec(&format!("{field}[{i}]"), s))
+            .collect()
+    }
+
+    fn dec_finite_vec(field: &str, v: &[String], d: usize) -> Result<Vec<f64>, InputError> {
+        let out = dec_vec(field, v)?;
+        if out.len() != d {
+            return Err(InputError::new(
+                field,
+                format!("must have {d} coordinates, got {}", out.len()),
+            ));
+        }
+        if let Some(j) = out.iter().position(|x| !x.is_finite()) {
+            return Err(InputError::new(
+                format!("{field}[{j}]"),
+                "must be a finite number",
+            ));
+        }
+        Ok(out)
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct SettingsWire {
+        particles: usize,
+        max_iterations: usize,
+        inertia_start: String,
+        inertia_end: String,
+        c1: String,
+        c2: String,
+        velocity_clamp: String,
+        stall_iterations: usize,
+        stall_tolerance: String,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct CandidateWire {
+        position: Vec<String>,
+        value: String,
+        violation: String,
+    }
+
+    #[derive(Serialize, Deserialize)]
+    pub struct SwarmWire {
+        format: u32,
+        settings: SettingsWire,
+        lo: Vec<String>,
+        hi: Vec<String>,
+        seed: String,
+        word_pos: String,
+        positions: Vec<Vec<String>>,
+        velocities: Vec<Vec<String>>,
+        personal: Vec<CandidateWire>,
+        best: Option<CandidateWire>,
+        iteration: usize,
+        history: Vec<String>,
+        history_violation: Vec<String>,
+        stop: Option<StopReason>,
+    }
+
+    fn cand_out(c: &Candidate) -> CandidateWire {
+        CandidateWire {
+            position: enc_vec(&c.position),
+            value: enc(c.value),
+            violation: enc(c.violation),
+        }
+    }
+
+    fn cand_in(field: &str, c: &CandidateWire, d: usize) -> Result<Candidate, InputError> {
+        Ok(Candidate {
+            position: dec_finite_vec(&format!("{field}.position"), &c.position, d)?,
+            value: dec(&format!("{field}.value"), &c.value)?,
+            violation: dec(&format!("{field}.violation"), &c.violation)?,
+        })
+    }
+
+    impl From<Swarm> for SwarmWire {
+        fn from(s: Swarm) -> Self {
+            let p = &s.settings;
+            SwarmWire {
+                format: FORMAT,
+                settings: SettingsWire {
+                    particles: p.particles,
+                    max_iterations: p.max_iterations,
+                    inertia_start: enc(p.inertia_start),
+                    inertia_end: enc(p.inertia_end),
+                    c1: enc(p.c1),
+                    c2: enc(p.c2),
+                    velocity_clamp: enc(p.velocity_clamp),
+                    stall_iterations: p.stall_iterations,
+                    stall_tolerance: enc(p.stall_tolerance),
+                },
+                lo: enc_vec(&s.bounds.lo),
+                hi: enc_vec(&s.bounds.hi),
+                seed: s.seed.to_string(),
+                word_pos: s.rng.get_word_pos().to_string(),
+                positions: s.positions.iter().map(|x| enc_vec(x)).collect(),
+                velocities: s.velocities.iter().map(|x| enc_vec(x)).collect(),
+                personal: s.personal.iter().map(cand_out).collect(),
+                best: s.best.as_ref().map(cand_out),
+                iteration: s.iteration,
+                history: enc_vec(&s.history),
+                history_violation: enc_vec(&s.history_violation),
+                stop: s.stop,
+            }
+        }
+    }
+
+    impl TryFrom<SwarmWire> for Swarm {
+        type Error = InputError;
+
+        fn try_from(w: SwarmWire) -> Result<Self, InputError> {
+            if w.format != FORMAT {
+                return Err(InputError::new(
+                    "swarm.format",
+                    format!("unsupported swarm state format {}, expected {FORMAT}", w.format),
+                ));
+            }
+            let ws = &w.settings;
+            let settings = PsoSettings {
+                particles: ws.particles,
+                max_iterations: ws.max_iterations,
+                inertia_start: dec("pso.inertia_start", &ws.inertia_start)?,
+                inertia_end: dec("pso.inertia_end", &ws.inertia_end)?,
+                c1: dec("pso.c1", &ws.c1)?,
+                c2: dec("pso.c2", &ws.c2)?,
+                velocity_clamp: dec("pso.velocity_clamp", &ws.velocity_clamp)?,
+                stall_iterations: ws.stall_iterations,
+                stall_tolerance: dec("pso.stall_tolerance", &ws.stall_tolerance)?,
+            };
+            settings.validate()?;
+            let bounds = Bounds {
+                lo: dec_vec("bounds.lo", &w.lo)?,
+                hi: dec_vec("bounds.hi", &w.hi)?,
+            };
+            bounds.validate()?;
+            let n = settings.particles;
+            let d = bounds.dimension();
+
+            let seed: u64 = w
+                .seed
+                .parse()
+                .map_err(|_| InputError::new("swarm.seed", "must be a whole number"))?;
+            let word_pos: u128 = w
+                .word_pos
+                .parse()
+                .map_err(|_| InputError::new("swarm.word_pos", "must be a whole number"))?;
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_word_pos(word_pos);
+
+            let matrix = |field: &str, rows: &[Vec<String>]| -> Result<Vec<Vec<f64>>, InputError> {
+                if rows.len() != n {
+                    return Err(InputError::new(
+                        format!("swarm.{field}"),
+                        format!("must have one row per particle ({n}), got {}", rows.len()),
+                    ));
+                }
+                rows.iter()
+                    .enumerate()
+                    .map(|(i, r)| dec_finite_vec(&format!("swarm.{field}[{i}]"), r, d))
+                    .collect()
+            };
+            let positions = matrix("positions", &w.positions)?;
+            let velocities = matrix("velocities", &w.velocities)?;
+            for (i, x) in positions.iter().enumerate() {
+                if bounds.clamp(x) != *x {
+                    return Err(InputError::new(
+                        format!("swarm.positions[{i}]"),
+                        "lies outside the bounds",
+                    ));
+                }
+            }
+
+            let personal = w
+                .personal
+                .iter()
+                .enumerate()
+                .map(|(i, c)| cand_in(&format!("swarm.personal[{i}]"), c, d))
+                .collect::<Result<Vec<_>, _>>()?;
+            let best = w
+                .best
+                .as_ref()
+                .map(|c| cand_in("swarm.best", c, d))
+                .transpose()?;
+            let history = dec_vec("swarm.history", &w.history)?;
+            let history_violation = dec_vec("swarm.history_violation", &w.history_violation)?;
+
+            let consistent = w.iteration <= settings.max_iterations
+                && history.len() == w.iteration
+                && history_violation.len() == w.iteration
+                && (if w.iteration == 0 {
+                    personal.is_empty() && best.is_none() && w.stop.is_none()
+                } else {
+                    personal.len() == n
+                })
+                && (w.stop.is_some() || w.iteration < settings.max_iterations);
+            if !consistent {
+                return Err(InputError::new(
+                    "swarm",
+                    "the saved state is inconsistent (iteration count, history or personal bests do not match)",
+                ));
+            }
+
+            Ok(Swarm {
+                settings,
+                bounds,
+                seed,
+                rng,
+                positions,
+                velocities,
+                personal,
+                best,
+                iteration: w.iteration,
+                history,
+                history_violation,
+                stop: w.stop,
+            })
+        }
+    }
+}

@@ -1,0 +1,186 @@
+//! The vehicle's response to a road: two evaluators that must agree (SPEC §4).
+//!
+//! - [`steady`]: exact steady-state RMS from the frequency response at each road harmonic,
+//!   maxima from the FFT-synthesised signal. Fast; the optimiser uses it.
+//! - [`time`]: exact discretisation of the state-space model from rest, with the road faded in.
+//!   The reference, and the source of the response histories.
+//!
+//! Both measure over the same window (SPEC §3.3): it starts once the transient of the fade-in
+//! has died away and lasts a whole number of road periods, so cross terms between harmonics
+//! cancel and the two evaluators can agree to fractions of a per cent.
+
+pub mod steady;
+pub mod time;
+
+use crate::error::{check_positive, check_range, InputError};
+use crate::road::RoadSetup;
+use crate::vehicle::Vehicle;
+use serde::{Deserialize, Serialize};
+
+/// Most samples (over all wheels and harmonics) one evaluation may touch: a guard against a
+/// setup that would exhaust memory, e.g. a very long window at a tiny time step.
+pub const MAX_WORK: f64 = 2.0e9;
+
+/// Where and how fast the vehicle drives, and how the time window is laid out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Conditions {
+    pub road: RoadSetup,
+    pub speed_kmh: f64,
+    /// Seed of the road phases. Kept within 2^32 so a JS number carries it exactly.
+    pub seed: u64,
+    /// Time-domain step upper bound (s); the actual step divides a road period exactly.
+    pub time_step_s: f64,
+    /// Shortest measuring window (s); the window is the next whole number of road periods.
+    pub min_window_s: f64,
+    /// Length of the raised-cosine fade-in of the profile (m).
+    pub fade_m: f64,
+    /// Settling time after the last wheel has left the fade-in (s).
+    pub settle_s: f64,
+}
+
+impl Default for Conditions {
+    fn default() -> Self {
+        Conditions {
+            road: RoadSetup::default(),
+            speed_kmh: 50.0,
+            seed: 1,
+            time_step_s: 1e-3,
+            min_window_s: 20.0,
+            fade_m: 10.0,
+            settle_s: 3.0,
+        }
+    }
+}
+
+pub const MAX_SEED: u64 = u32::MAX as u64;
+
+impl Conditions {
+    pub fn validate(&self, vehicle: &Vehicle) -> Result<(), InputError> {
+        self.road.validate()?;
+        check_range("speed_kmh", self.speed_kmh, 1.0, 150.0, "km/h")?;
+        if self.seed > MAX_SEED {
+            return Err(InputError::new(
+                "seed",
+                format!("must be a whole number from 0 to {MAX_SEED}, got {}", self.seed),
+            ));
+        }
+        check_range("time_step_s", self.time_step_s, 1e-5, 0.01, "s")?;
+        check_range("min_window_s", self.min_window_s, 1.0, 600.0, "s")?;
+        check_range("fade_m", self.fade_m, 0.0, 100.0, "m")?;
+        check_range("settle_s", self.settle_s, 0.0, 60.0, "s")?;
+        let w = Window::new(self, vehicle);
+        let work = w.time_steps() as f64 * (vehicle.wheel_count() as f64 + self.road.harmonics as f64 / 64.0);
+        if work > MAX_WORK {
+            return Err(InputError::new(
+                "time_step_s",
+                format!(
+                    "this setup needs {:.2e} sample-operations per simulation; the limit is {MAX_WORK:.0e}: lengthen time_step_s, shorten min_window_s or lower the speed range",
+                    work
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn speed_m_per_s(&self) -> f64 {
+        self.speed_kmh / 3.6
+    }
+}
+
+/// The measuring window and the sampling grids (SPEC §3.3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Window {
+    pub speed_m_per_s: f64,
+    /// Road period `P = 1/(v Δn)` (s): every harmonic completes a whole number of cycles in it.
+    pub period_s: f64,
+    /// Earliest window start `t0` (s).
+    pub t0_s: f64,
+    /// Whole periods in the window.
+    pub periods: usize,
+    /// Time-domain samples per period: `P/dt` rounded up to a 2-3-5-smooth FFT size.
+    pub time_samples_per_period: usize,
+}
+
+impl Window {
+    pub fn new(c: &Conditions, vehicle: &Vehicle) -> Window {
+        let v = c.speed_m_per_s();
+        let period_s = 1.0 / (v * c.road.dn_cycles_per_m());
+        let tau_last = vehicle
+            .delay_distances_m()
+            .iter()
+            .fold(0.0f64, |a, &d| a.max(d))
+            / v;
+        let t0_s = tau_last + c.fade_m / v + c.settle_s;
+        let periods = ((c.min_window_s / period_s) - 1e-9).ceil().max(1.0) as usize;
+        let per = (period_s / c.time_step_s).ceil().min(1e9) as usize;
+        Window {
+            speed_m_per_s: v,
+            period_s,
+            t0_s,
+            periods,
+            time_samples_per_period: crate::fft::smooth_at_least(per.max(1)),
+        }
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.period_s * self.periods as f64
+    }
+
+    /// Time step of the time-domain run (s).
+    pub fn time_step_s(&self) -> f64 {
+        self.period_s / self.time_samples_per_period as f64
+    }
+
+    /// First sample of the window on a grid of spacing `P/m`.
+    pub fn first_sample(&self, samples_per_period: usize) -> usize {
+        let h = self.period_s / samples_per_period as f64;
+        (self.t0_s / h - 1e-9).ceil().max(0.0) as usize
+    }
+
+    /// Steps of a time-domain run: from rest to the end of the window.
+    pub fn time_steps(&self) -> usize {
+        self.first_sample(self.time_samples_per_period) + self.periods * self.time_samples_per_period
+    }
+}
+
+/// What both evaluators measure over the window. Everything an index needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// RMS vertical acceleration of the body above wheel 1 (m/s²).
+    pub acc1_rms_m_per_s2: f64,
+    /// Maximum |xt_i − z_i| per wheel over the window (m).
+    pub disp_max_m: Vec<f64>,
+    /// RMS relative velocity ẋt_1 − ż_1 (m/s).
+    pub relvel1_rms_m_per_s: f64,
+    /// RMS pitch angular acceleration (rad/s²).
+    pub pitch_acc_rms_rad_per_s2: f64,
+    /// RMS dynamic tyre load of wheel 1 (N).
+    pub fd1_rms_n: f64,
+    /// RMS vertical acceleration of the body centre (m/s²), the paper's Table 1 quantity.
+    pub cg_acc_rms_m_per_s2: f64,
+    /// Samples per wheel where |d_i| exceeded the travel limit, counted as separate excursions.
+    pub limit_hits: Vec<usize>,
+}
+
+/// Counts excursions of |y| above `limit` (entries into the region, not samples).
+pub(crate) fn count_excursions(samples: impl Iterator<Item = f64>, limit: Option<f64>) -> usize {
+    let Some(limit) = limit else { return 0 };
+    let mut hits = 0;
+    let mut above = false;
+    for y in samples {
+        let now = y.abs() > limit;
+        if now && !above {
+            hits += 1;
+        }
+        above = now;
+    }
+    hits
+}
+
+pub(crate) fn validate_travel_limit(limit: Option<f64>) -> Result<(), InputError> {
+    match limit {
+        Some(l) => check_positive("constraints.travel_limit_m", l, 2.0, "m"),
+        None => Ok(()),
+    }
+}

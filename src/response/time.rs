@@ -1,0 +1,366 @@
+//! Time-domain evaluator (SPEC §4): the reference, and the source of the response histories.
+//!
+//! The linear model is discretised exactly: the matrix exponential of Van Loan's augmented
+//! matrix gives the transition and the first-order-hold input matrices in one go, so the only
+//! approximation is the piecewise-linear road between samples. The step divides the road
+//! period exactly, so the road itself is synthesised by one FFT per wheel.
+//!
+//! Tyre damping makes the wheel force depend on q̇. The state `ξ₂ = u̇ − M⁻¹ C_q q` removes
+//! that derivative from the input, so the hold only ever interpolates q.
+
+use super::{count_excursions, Conditions, Summary, Window};
+use crate::error::InputError;
+use crate::fft::Synthesis;
+use crate::linalg;
+use crate::model::Model;
+use crate::road::Road;
+use crate::vehicle::{Allocation, Vehicle};
+use nalgebra::DMatrix;
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Output rows of the time-domain run, in this order, then one displacement per wheel.
+const ACC1: usize = 0;
+const RELVEL1: usize = 1;
+const PITCH_ACC: usize = 2;
+const FD1: usize = 3;
+const CG_ACC: usize = 4;
+const DISP0: usize = 5;
+
+/// Histories over the window, decimated for plotting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Histories {
+    /// Time from the start of the run (s).
+    pub t_s: Vec<f64>,
+    /// Road input under each wheel (m), `[wheel][sample]`.
+    pub road_m: Vec<Vec<f64>>,
+    /// Vertical acceleration of the body above wheel 1 (m/s²).
+    pub acc1_m_per_s2: Vec<f64>,
+    /// Dynamic displacement `xt_i − z_i` of every wheel (m), `[wheel][sample]`.
+    pub disp_m: Vec<Vec<f64>>,
+    /// Relative velocity at wheel 1 (m/s).
+    pub relvel1_m_per_s: Vec<f64>,
+    /// Pitch angular acceleration (rad/s²).
+    pub pitch_acc_rad_per_s2: Vec<f64>,
+    /// Dynamic tyre load of wheel 1 (N).
+    pub fd1_n: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimeResult {
+    pub summary: Summary,
+    pub histories: Histories,
+    /// The step actually used (s): the largest that divides the road period and is ≤ the setting.
+    pub time_step_s: f64,
+    pub window_start_s: f64,
+    pub window_s: f64,
+}
+
+/// Raised-cosine fade-in in distance: 0 before the start, 1 after `fade_m`.
+fn fade(s_m: f64, fade_m: f64) -> (f64, f64) {
+    if s_m <= 0.0 {
+        (0.0, 0.0)
+    } else if s_m >= fade_m {
+        (1.0, 0.0)
+    } else {
+        let a = PI * s_m / fade_m;
+        (0.5 * (1.0 - libm::cos(a)), 0.5 * PI / fade_m * libm::sin(a))
+    }
+}
+
+/// Runs from rest to the end of the window. `keep_every` decimates the stored histories
+/// (0 stores none); the summary always uses every sample.
+pub fn simulate(
+    vehicle: &Vehicle,
+    alloc: &Allocation,
+    conditions: &Conditions,
+    travel_limit_m: Option<f64>,
+    keep_every: usize,
+) -> Result<TimeResult, InputError> {
+    let model = Model::new(vehicle, alloc)?;
+    conditions.validate(vehicle)?;
+    let road = Road::new(&conditions.road, vehicle.rut_distance_m, conditions.seed);
+    let window = Window::new(conditions, vehicle);
+    Ok(run(&model, &road, conditions, &window, travel_limit_m, keep_every))
+}
+
+struct Discrete {
+    ns: usize,
+    /// Transition matrix, column-major `ns × ns`.
+    phi: Vec<f64>,
+    /// Input matrix of the shifted state, column-major `ns × n`.
+    g: Vec<f64>,
+    /// Outputs from the shifted state, column-major `no × ns`.
+    cy: Vec<f64>,
+    /// Outputs from the road, column-major `no × n`.
+    dy: Vec<f64>,
+    /// Output FD1's direct dependence on q̇_1 (−ct_1).
+    fd1_qdot: f64,
+    no: usize,
+}
+
+fn discretise(model: &Model, dt: f64) -> Discrete {
+    let v = &model.vehicle;
+    let n = v.wheel_count();
+    let d = model.dof();
+    let ns = 2 * d;
+    let minv: Vec<f64> = (0..d).map(|i| 1.0 / model.mass_matrix()[(i, i)]).collect();
+    let a = model.state_matrix();
+    let k = model.stiffness_matrix();
+    let c = model.damping_matrix();
+    let ct: Vec<f64> = v.wheels.iter().map(|w| w.tyre_damping_ns_per_m).collect();
+    let kt: Vec<f64> = v.wheels.iter().map(|w| w.tyre_stiffness_n_per_m).collect();
+    // B = [[M⁻¹C_q], [M⁻¹K_q − M⁻¹ C M⁻¹ C_q]]; C_q and K_q touch only the wheel rows.
+    let mut b = DMatrix::zeros(ns, n);
+    for i in 0..n {
+        let r = 3 + i;
+        let mcq = minv[r] * ct[i];
+        b[(r, i)] = mcq;
+        b[(d + r, i)] += minv[r] * kt[i];
+        for row in 0..d {
+            b[(d + row, i)] -= minv[row] * c[(row, r)] * mcq;
+        }
+    }
+    let na = ns + 2 * n;
+    let mut e = DMatrix::zeros(na, na);
+    e.view_mut((0, 0), (ns, ns)).copy_from(&(&a * dt));
+    e.view_mut((0, ns), (ns, n)).copy_from(&(&b * dt));
+    for i in 0..n {
+        e[(ns + i, ns + n + i)] = 1.0;
+    }
+    let ex = linalg::expm(&e);
+    let phi = ex.view((0, 0), (ns, ns)).into_owned();
+    let ga = ex.view((0, ns), (ns, n)).into_owned();
+    let gb = ex.view((0, ns + n), (ns, n)).into_owned();
+    let g = linalg::mul(&phi, &gb) + &ga - &gb;
+
+    // Outputs y = Cy x + Dy q (+ fd1_qdot q̇_1), with u̇ = x₂ + M⁻¹C_q q.
+    let no = DISP0 + n;
+    let mut cy = DMatrix::zeros(no, ns);
+    let mut dy = DMatrix::zeros(no, n);
+    // Body accelerations: ü_b = −M_b⁻¹ (K_b u + C_b u̇).
+    let mut acc = DMatrix::zeros(3, ns);
+    let mut acc_q = DMatrix::zeros(3, n);
+    for r in 0..3 {
+        for j in 0..d {
+            acc[(r, j)] = -minv[r] * k[(r, j)];
+            acc[(r, d + j)] = -minv[r] * c[(r, j)];
+        }
+        for i in 0..n {
+            acc_q[(r, i)] = -minv[r] * c[(r, 3 + i)] * minv[3 + i] * ct[i];
+        }
+    }
+    let lever = model.lever(0);
+    for j in 0..ns {
+        cy[(ACC1, j)] = (0..3).map(|r| lever[r] * acc[(r, j)]).sum::<f64>();
+        cy[(PITCH_ACC, j)] = acc[(1, j)];
+        cy[(CG_ACC, j)] = acc[(0, j)];
+    }
+    for i in 0..n {
+        dy[(ACC1, i)] = (0..3).map(|r| lever[r] * acc_q[(r, i)]).sum::<f64>();
+        dy[(PITCH_ACC, i)] = acc_q[(1, i)];
+        dy[(CG_ACC, i)] = acc_q[(0, i)];
+    }
+    // Relative velocity at wheel 1: u̇_t1 − B_1 · u̇_b.
+    cy[(RELVEL1, d + 3)] = 1.0;
+    for r in 0..3 {
+        cy[(RELVEL1, d + r)] -= lever[r];
+    }
+    dy[(RELVEL1, 0)] = minv[3] * ct[0];
+    // Dynamic tyre load of wheel 1: kt (xt − q) + ct (ẋt − q̇).
+    cy[(FD1, 3)] = kt[0];
+    cy[(FD1, d + 3)] = ct[0];
+    dy[(FD1, 0)] = -kt[0] + ct[0] * minv[3] * ct[0];
+    for i in 0..n {
+        let li = model.lever(i);
+        cy[(DISP0 + i, 3 + i)] = 1.0;
+        for r in 0..3 {
+            cy[(DISP0 + i, r)] -= li[r];
+        }
+    }
+    // With x = ξ + Γb q, outputs see ξ through Cy and q through Cy Γb + Dy.
+    let dy = linalg::mul(&cy, &gb) + dy;
+    Discrete {
+        ns,
+        phi: phi.as_slice().to_vec(),
+        g: g.as_slice().to_vec(),
+        cy: cy.as_slice().to_vec(),
+        dy: dy.as_slice().to_vec(),
+        fd1_qdot: -ct[0],
+        no,
+    }
+}
+
+/// `y += A x` for column-major A: column sweeps keep each element's summation order fixed
+/// (bit-reproducible) while letting the compiler vectorise across rows.
+fn gemv_acc(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    for (col, &xc) in a.chunks_exact(rows).zip(x) {
+        for (yr, &ar) in y.iter_mut().zip(col) {
+            *yr += ar * xc;
+        }
+    }
+}
+
+/// Road samples of every wheel on the step grid, and q̇ of wheel 1 when tyre damping needs it.
+struct RoadSamples {
+    periodic: Vec<Vec<Complex64>>,
+    periodic_rate1: Option<Vec<Complex64>>,
+    delays_m: Vec<f64>,
+    ratio: f64,
+    samples: usize,
+    speed: f64,
+    dt: f64,
+    fade_m: f64,
+}
+
+impl RoadSamples {
+    fn new(road: &Road, vehicle: &Vehicle, w: &Window, fade_m: f64) -> RoadSamples {
+        let m = w.time_samples_per_period;
+        let fft = Synthesis::new(m);
+        let delays_m = vehicle.delay_distances_m();
+        let v = w.speed_m_per_s;
+        let synth = |coef: &dyn Fn(usize) -> Complex64| {
+            let mut s = vec![Complex64::default(); m];
+            for (k, sk) in s.iter_mut().enumerate().take(road.len()) {
+                *sk = coef(k);
+            }
+            fft.run(&mut s);
+            s
+        };
+        let periodic = vehicle
+            .wheels
+            .iter()
+            .enumerate()
+            .map(|(i, wh)| synth(&|k| road.wheel_amplitude(wh.ly_m > 0.0, delays_m[i], k)))
+            .collect();
+        let periodic_rate1 = (vehicle.wheels[0].tyre_damping_ns_per_m != 0.0).then(|| {
+            synth(&|k| {
+                let omega = 2.0 * PI * v * road.n_cycles_per_m[k];
+                road.wheel_amplitude(vehicle.wheels[0].ly_m > 0.0, 0.0, k) * Complex64::new(0.0, omega)
+            })
+        });
+        RoadSamples {
+            periodic,
+            periodic_rate1,
+            delays_m,
+            ratio: road.n_cycles_per_m[0] / road.dn_cycles_per_m,
+            samples: m,
+            speed: v,
+            dt: w.time_step_s(),
+            fade_m,
+        }
+    }
+
+    /// Fills `q` with every wheel's input at step j; returns q̇_1.
+    fn at(&self, j: usize, q: &mut [f64]) -> f64 {
+        let phase = 2.0 * PI * self.ratio * (j as f64 / self.samples as f64);
+        let c = Complex64::new(libm::cos(phase), libm::sin(phase));
+        let idx = j % self.samples;
+        let t = j as f64 * self.dt;
+        for (i, qi) in q.iter_mut().enumerate() {
+            let s = self.periodic[i][idx];
+            let (w, _) = fade(self.speed * t - self.delays_m[i], self.fade_m);
+            *qi = w * (c.re * s.im + c.im * s.re);
+        }
+        match &self.periodic_rate1 {
+            None => 0.0,
+            Some(rate) => {
+                let s = self.periodic[0][idx];
+                let r = rate[idx];
+                let (w, dw) = fade(self.speed * t, self.fade_m);
+                let height = c.re * s.im + c.im * s.re;
+                let slope = c.re * r.im + c.im * r.re;
+                w * slope + self.speed * dw * height
+            }
+        }
+    }
+}
+
+fn run(
+    model: &Model,
+    road: &Road,
+    conditions: &Conditions,
+    w: &Window,
+    travel_limit_m: Option<f64>,
+    keep_every: usize,
+) -> TimeResult {
+    let n = model.vehicle.wheel_count();
+    let dt = w.time_step_s();
+    let sys = discretise(model, dt);
+    let samples = RoadSamples::new(road, &model.vehicle, w, conditions.fade_m);
+    let first = w.first_sample(w.time_samples_per_period);
+    let total = w.time_steps();
+    let ns = sys.ns;
+    let mut xi = vec![0.0; ns];
+    let mut next = vec![0.0; ns];
+    let mut q = vec![0.0; n];
+    let mut y = vec![0.0; sys.no];
+    let mut sumsq = [0.0f64; DISP0];
+    let mut disp_max = vec![0.0f64; n];
+    let mut hist = Histories {
+        road_m: vec![Vec::new(); n],
+        disp_m: vec![Vec::new(); n],
+        ..Histories::default()
+    };
+    let mut disp_series: Vec<Vec<f64>> = vec![Vec::new(); if travel_limit_m.is_some() { n } else { 0 }];
+    for j in 0..total {
+        let qdot1 = samples.at(j, &mut q);
+        if j >= first {
+            y.iter_mut().for_each(|v| *v = 0.0);
+            gemv_acc(&sys.cy, sys.no, &xi, &mut y);
+            gemv_acc(&sys.dy, sys.no, &q, &mut y);
+            y[FD1] += sys.fd1_qdot * qdot1;
+            for (s, v) in sumsq.iter_mut().zip(&y) {
+                *s += v * v;
+            }
+            for i in 0..n {
+                disp_max[i] = disp_max[i].max(y[DISP0 + i].abs());
+            }
+            for (i, series) in disp_series.iter_mut().enumerate() {
+                series.push(y[DISP0 + i]);
+            }
+            if keep_every > 0 && (j - first) % keep_every == 0 {
+                hist.t_s.push(j as f64 * dt);
+                for i in 0..n {
+                    hist.road_m[i].push(q[i]);
+                    hist.disp_m[i].push(y[DISP0 + i]);
+                }
+                hist.acc1_m_per_s2.push(y[ACC1]);
+                hist.relvel1_m_per_s.push(y[RELVEL1]);
+                hist.pitch_acc_rad_per_s2.push(y[PITCH_ACC]);
+                hist.fd1_n.push(y[FD1]);
+            }
+        }
+        if j + 1 < total {
+            next.iter_mut().for_each(|v| *v = 0.0);
+            gemv_acc(&sys.phi, ns, &xi, &mut next);
+            gemv_acc(&sys.g, ns, &q, &mut next);
+            std::mem::swap(&mut xi, &mut next);
+        }
+    }
+    let count = (total - first) as f64;
+    let rms = |i: usize| libm::sqrt(sumsq[i] / count);
+    TimeResult {
+        summary: Summary {
+            acc1_rms_m_per_s2: rms(ACC1),
+            disp_max_m: disp_max,
+            relvel1_rms_m_per_s: rms(RELVEL1),
+            pitch_acc_rms_rad_per_s2: rms(PITCH_ACC),
+            fd1_rms_n: rms(FD1),
+            cg_acc_rms_m_per_s2: rms(CG_ACC),
+            limit_hits: if disp_series.is_empty() {
+                vec![0; n]
+            } else {
+                disp_series
+                    .into_iter()
+                    .map(|s| count_excursions(s.into_iter(), travel_limit_m))
+                    .collect()
+            },
+        },
+        histories: hist,
+        time_step_s: dt,
+        window_start_s: first as f64 * dt,
+        window_s: w.duration_s(),
+    }
+}
