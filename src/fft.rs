@@ -60,7 +60,8 @@ impl Synthesis {
             self.radix2(data);
         } else {
             let input = data.to_vec();
-            self.mixed(&input, 1, data, 0);
+            let mut scratch = vec![Complex64::new(0.0, 0.0); self.n];
+            self.mixed(&input, 1, data, &mut scratch, 0);
         }
     }
 
@@ -90,8 +91,16 @@ impl Synthesis {
     }
 
     /// Recursive decimation in time: `out` gets the transform of `input[0], input[stride], …`
-    /// of length `n / (product of the factors consumed so far)`.
-    fn mixed(&self, input: &[Complex64], stride: usize, out: &mut [Complex64], depth: usize) {
+    /// of length `out.len()`. `scratch` (at least as long as `out`) is shared by the whole
+    /// recursion, so a transform allocates nothing beyond its two buffers.
+    fn mixed(
+        &self,
+        input: &[Complex64],
+        stride: usize,
+        out: &mut [Complex64],
+        scratch: &mut [Complex64],
+        depth: usize,
+    ) {
         let m = out.len();
         if m == 1 {
             out[0] = input[0];
@@ -99,23 +108,33 @@ impl Synthesis {
         }
         let p = self.factors[depth];
         let q = m / p;
-        // Sub-transforms of the p interleaved subsequences, stored one after another.
-        let mut sub = vec![Complex64::new(0.0, 0.0); m];
+        // Sub-transforms of the p interleaved subsequences, stored one after another in `out`.
         for r in 0..p {
-            self.mixed(&input[r * stride..], stride * p, &mut sub[r * q..(r + 1) * q], depth + 1);
+            self.mixed(
+                &input[r * stride..],
+                stride * p,
+                &mut out[r * q..(r + 1) * q],
+                scratch,
+                depth + 1,
+            );
         }
         // Twiddle step for size m is n/m in the size-n table.
         let tw = self.n / m;
+        let dest = &mut scratch[..m];
         for k in 0..q {
             for s in 0..p {
                 let j = k + s * q;
-                let mut acc = Complex64::new(0.0, 0.0);
-                for r in 0..p {
-                    acc += sub[r * q + k] * self.twiddle[(r * j * tw) % self.n];
+                let mut acc = out[k];
+                let mut t = 0;
+                let dt = j * tw % self.n;
+                for r in 1..p {
+                    t = (t + dt) % self.n;
+                    acc += out[r * q + k] * self.twiddle[t];
                 }
-                out[j] = acc;
+                dest[j] = acc;
             }
         }
+        out.copy_from_slice(dest);
     }
 }
 

@@ -14,3 +14,8 @@ pub mod road;
 pub mod vehicle;
 
 pub use error::InputError;
+
+#[cfg(not(target_arch = "wasm32"))]
+pub mod cli;
+#[cfg(not(target_arch = "wasm32"))]
+mod cli_study;

@@ -203,8 +203,15 @@ fn label_for(energy: &[f64], wheels: usize) -> String {
         let k = (0..3).max_by(|&a, &b| energy[a].total_cmp(&energy[b])).unwrap_or(0);
         return names[k].to_string();
     }
+    let wheel_total = total - body;
     let w = (0..wheels)
         .max_by(|&a, &b| energy[3 + a].total_cmp(&energy[3 + b]))
         .unwrap_or(0);
-    format!("wheel hop (wheel {})", w + 1)
+    // Identical wheels share one frequency; their shapes then mix freely and naming a
+    // single wheel would be arbitrary.
+    if energy[3 + w] > 0.5 * wheel_total {
+        format!("wheel hop (wheel {})", w + 1)
+    } else {
+        "wheel hop".to_string()
+    }
 }

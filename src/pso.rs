@@ -140,10 +140,7 @@ impl Bounds {
     /// the messages are 0-based.
     pub fn validate(&self) -> Result<(), InputError> {
         if self.lo.is_empty() {
-            return Err(InputError::new(
-                "bounds.lo",
-                "needs at least one variable",
-            ));
+            return Err(InputError::new("bounds.lo", "needs at least one variable"));
         }
         if self.lo.len() != self.hi.len() {
             return Err(InputError::new(
@@ -214,10 +211,7 @@ impl Candidate {
 
     /// Feasibility-rule comparison, see [`better`].
     pub fn is_better_than(&self, other: &Candidate) -> bool {
-        better(
-            (self.value, self.violation),
-            (other.value, other.violation),
-        )
+        better((self.value, self.violation), (other.value, other.violation))
     }
 }
 
@@ -476,7 +470,10 @@ impl Swarm {
         if t <= window {
             return false;
         }
-        let (old, old_violation) = (self.history[t - 1 - window], self.history_violation[t - 1 - window]);
+        let (old, old_violation) = (
+            self.history[t - 1 - window],
+            self.history_violation[t - 1 - window],
+        );
         let (new, new_violation) = (self.history[t - 1], self.history_violation[t - 1]);
         if !is_feasible(old_violation) || !is_feasible(new_violation) {
             return false;
@@ -734,7 +731,10 @@ mod wire {
             if w.format != FORMAT {
                 return Err(InputError::new(
                     "swarm.format",
-                    format!("unsupported swarm state format {}, expected {FORMAT}", w.format),
+                    format!(
+                        "unsupported swarm state format {}, expected {FORMAT}",
+                        w.format
+                    ),
                 ));
             }
             let ws = &w.settings;

@@ -154,12 +154,12 @@ impl Spectrum {
                 n0_cycles_per_m,
                 waviness,
             } => {
-                check_positive("road.spectrum.g0_m3", g0_m3, 1.0, "m³")?;
+                check_range("road.spectrum.g0_m3", g0_m3, 0.0, 1.0, "m³")?;
                 check_positive("road.spectrum.n0_cycles_per_m", n0_cycles_per_m, 10.0, "cycles/m")?;
                 check_range("road.spectrum.waviness", waviness, 0.5, 4.0, "")
             }
             Spectrum::Rational { sigma_m, alpha_per_m } => {
-                check_positive("road.spectrum.sigma_m", sigma_m, 1.0, "m")?;
+                check_range("road.spectrum.sigma_m", sigma_m, 0.0, 1.0, "m")?;
                 check_positive("road.spectrum.alpha_per_m", alpha_per_m, 100.0, "1/m")
             }
         }

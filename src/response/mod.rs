@@ -184,3 +184,96 @@ pub(crate) fn validate_travel_limit(limit: Option<f64>) -> Result<(), InputError
         None => Ok(()),
     }
 }
+
+use crate::indexes::{Constraints, Indexes};
+use crate::model::{Mode, Model};
+use crate::vehicle::Allocation;
+
+/// A vehicle on a road at a speed, ready to rate allocations. Validation happens once, here;
+/// each call then only checks the allocation.
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    pub vehicle: Vehicle,
+    pub conditions: Conditions,
+    pub constraints: Constraints,
+    plan: steady::SteadyPlan,
+}
+
+/// Everything the `simulate` command and the page's quick check show for one allocation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    pub indexes: Indexes,
+    /// Static tyre load per wheel (N).
+    pub static_load: Vec<f64>,
+    pub modes: Vec<Mode>,
+    pub method: Method,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Steady,
+    Time,
+}
+
+impl Evaluator {
+    pub fn new(vehicle: &Vehicle, conditions: &Conditions, constraints: &Constraints) -> Result<Evaluator, InputError> {
+        vehicle.validate()?;
+        conditions.validate(vehicle)?;
+        constraints.validate()?;
+        Ok(Evaluator {
+            vehicle: vehicle.clone(),
+            conditions: conditions.clone(),
+            constraints: constraints.clone(),
+            plan: steady::SteadyPlan::new(conditions, vehicle)?,
+        })
+    }
+
+    pub fn window(&self) -> &Window {
+        &self.plan.window
+    }
+
+    pub fn plan(&self) -> &steady::SteadyPlan {
+        &self.plan
+    }
+
+    fn model(&self, alloc: &Allocation) -> Result<Model, InputError> {
+        Model::new(&self.vehicle, alloc)
+    }
+
+    /// Steady-state indexes: what the optimiser minimises.
+    pub fn evaluate(&self, alloc: &Allocation) -> Result<Indexes, InputError> {
+        let model = self.model(alloc)?;
+        let w1 = model.static_loads_n()[0];
+        let s = self.plan.evaluate(&self.vehicle, alloc, self.constraints.travel_limit_m);
+        Ok(Indexes::from_summary(&s, &self.vehicle, w1, &self.constraints))
+    }
+
+    /// Time-domain run with histories decimated by `keep_every` (0 keeps none).
+    pub fn simulate(&self, alloc: &Allocation, keep_every: usize) -> Result<(Indexes, time::TimeResult), InputError> {
+        let model = self.model(alloc)?;
+        let w1 = model.static_loads_n()[0];
+        let r = time::simulate(
+            &self.vehicle,
+            alloc,
+            &self.conditions,
+            self.constraints.travel_limit_m,
+            keep_every,
+        )?;
+        Ok((Indexes::from_summary(&r.summary, &self.vehicle, w1, &self.constraints), r))
+    }
+
+    pub fn report(&self, alloc: &Allocation, method: Method) -> Result<Report, InputError> {
+        let model = self.model(alloc)?;
+        let indexes = match method {
+            Method::Steady => self.evaluate(alloc)?,
+            Method::Time => self.simulate(alloc, 0)?.0,
+        };
+        Ok(Report {
+            indexes,
+            static_load: model.static_loads_n(),
+            modes: model.modes(),
+            method,
+        })
+    }
+}

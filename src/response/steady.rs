@@ -108,7 +108,6 @@ impl SteadyPlan {
     ) -> Vec<Harmonic> {
         let nw = self.wheels;
         let nh = self.harmonics();
-        let body = [vehicle.body_mass_kg, vehicle.pitch_inertia_kg_m2, vehicle.roll_inertia_kg_m2];
         let mut out = Vec::with_capacity(nh);
         let mut s = vec![Complex64::default(); nw];
         let mut dd = vec![Complex64::default(); nw];
@@ -116,31 +115,7 @@ impl SteadyPlan {
         for k in 0..nh {
             let w = self.omega[k];
             let w2 = w * w;
-            let mut a = [[Complex64::default(); 3]; 3];
-            let mut rhs = [Complex64::default(); 3];
-            for r in 0..3 {
-                a[r][r] = Complex64::new(-w2 * body[r], 0.0);
-            }
-            for i in 0..nw {
-                let wh = &vehicle.wheels[i];
-                let si = Complex64::new(alloc.ks_n_per_m[i], w * alloc.cs_ns_per_m[i]);
-                let ti = Complex64::new(wh.tyre_stiffness_n_per_m, w * wh.tyre_damping_ns_per_m);
-                let di = si + ti - w2 * wh.mass_kg;
-                let gi = ti * self.q[i * nh + k];
-                let coupling = si * (di - si) / di;
-                let force = si * gi / di;
-                let b = [1.0, wh.lz_m, wh.ly_m];
-                for r in 0..3 {
-                    for c in 0..3 {
-                        a[r][c] += coupling * (b[r] * b[c]);
-                    }
-                    rhs[r] += force * b[r];
-                }
-                s[i] = si;
-                dd[i] = di;
-                g[i] = gi;
-            }
-            let u = solve3(a, rhs);
+            let u = body_response(vehicle, alloc, w, |i| self.q[i * nh + k], &mut s, &mut dd, &mut g);
             let mut xt1 = Complex64::default();
             let mut rel1 = Complex64::default();
             let mut z1 = Complex64::default();
@@ -239,6 +214,68 @@ impl SteadyPlan {
         let psd = h.iter().map(|h| h.acc1.norm_sqr() / 2.0 / self.df_hz).collect();
         (self.freq_hz(), psd)
     }
+}
+
+/// Body response `[x, θ, φ]` to wheel inputs `q(i)` at ω, by the Schur complement of the wheel
+/// block. Leaves the per-wheel suspension `s_i`, diagonal `d_i` and tyre forcing `g_i` in the
+/// scratch slices, so the wheel response is `xt_i = (g_i + s_i z_i) / d_i`.
+fn body_response(
+    vehicle: &Vehicle,
+    alloc: &Allocation,
+    w: f64,
+    q: impl Fn(usize) -> Complex64,
+    s: &mut [Complex64],
+    dd: &mut [Complex64],
+    g: &mut [Complex64],
+) -> [Complex64; 3] {
+    let w2 = w * w;
+    let body = [vehicle.body_mass_kg, vehicle.pitch_inertia_kg_m2, vehicle.roll_inertia_kg_m2];
+    let mut a = [[Complex64::default(); 3]; 3];
+    let mut rhs = [Complex64::default(); 3];
+    for r in 0..3 {
+        a[r][r] = Complex64::new(-w2 * body[r], 0.0);
+    }
+    for (i, wh) in vehicle.wheels.iter().enumerate() {
+        let si = Complex64::new(alloc.ks_n_per_m[i], w * alloc.cs_ns_per_m[i]);
+        let ti = Complex64::new(wh.tyre_stiffness_n_per_m, w * wh.tyre_damping_ns_per_m);
+        let di = si + ti - w2 * wh.mass_kg;
+        let gi = ti * q(i);
+        let coupling = si * (di - si) / di;
+        let force = si * gi / di;
+        let b = [1.0, wh.lz_m, wh.ly_m];
+        for r in 0..3 {
+            for c in 0..3 {
+                a[r][c] += coupling * (b[r] * b[c]);
+            }
+            rhs[r] += force * b[r];
+        }
+        s[i] = si;
+        dd[i] = di;
+        g[i] = gi;
+    }
+    solve3(a, rhs)
+}
+
+/// Complex response to one harmonic with complex wheel inputs `q` (m) at `omega_rad_per_s`:
+/// the body `[x, θ, φ]` and every wheel's `xt_i`. The same kernel as the evaluator, exposed
+/// so tests can check it against a full solve and against the quarter-car formula.
+pub fn response_at(
+    vehicle: &Vehicle,
+    alloc: &Allocation,
+    omega_rad_per_s: f64,
+    q: &[Complex64],
+) -> ([Complex64; 3], Vec<Complex64>) {
+    let n = vehicle.wheel_count();
+    let (mut s, mut dd, mut g) = (vec![Complex64::default(); n], vec![Complex64::default(); n], vec![Complex64::default(); n]);
+    let u = body_response(vehicle, alloc, omega_rad_per_s, |i| q[i], &mut s, &mut dd, &mut g);
+    let xt = (0..n)
+        .map(|i| {
+            let wh = &vehicle.wheels[i];
+            let zi = u[0] + u[1] * wh.lz_m + u[2] * wh.ly_m;
+            (g[i] + s[i] * zi) / dd[i]
+        })
+        .collect();
+    (u, xt)
 }
 
 /// Gaussian elimination with partial pivoting on a 3×3 complex system. A singular matrix (an

@@ -87,17 +87,24 @@ pub fn simulate(
 
 struct Discrete {
     ns: usize,
-    /// Transition matrix, column-major `ns × ns`.
-    phi: Vec<f64>,
-    /// Input matrix of the shifted state, column-major `ns × n`.
-    g: Vec<f64>,
-    /// Outputs from the shifted state, column-major `no × ns`.
-    cy: Vec<f64>,
-    /// Outputs from the road, column-major `no × n`.
-    dy: Vec<f64>,
+    /// `[Φ | G]`, column-major with `rows_x` rows (ns padded to a multiple of 4): one sweep
+    /// over the stacked vector `[ξ; q]` advances the state.
+    step: Vec<f64>,
+    rows_x: usize,
+    /// `[Cy | Dy]`, column-major with `rows_y` rows (outputs padded to a multiple of 4).
+    out: Vec<f64>,
+    rows_y: usize,
     /// Output FD1's direct dependence on q̇_1 (−ct_1).
     fd1_qdot: f64,
-    no: usize,
+}
+
+/// Stacks `[a | b]` column-major with `rows` rows, zero-padded below.
+fn stack(a: &DMatrix<f64>, b: &DMatrix<f64>, rows: usize) -> Vec<f64> {
+    let mut v = vec![0.0; rows * (a.ncols() + b.ncols())];
+    for (j, col) in a.column_iter().chain(b.column_iter()).enumerate() {
+        v[j * rows..j * rows + col.len()].copy_from_slice(col.as_slice());
+    }
+    v
 }
 
 fn discretise(model: &Model, dt: f64) -> Discrete {
@@ -181,14 +188,15 @@ fn discretise(model: &Model, dt: f64) -> Discrete {
     }
     // With x = ξ + Γb q, outputs see ξ through Cy and q through Cy Γb + Dy.
     let dy = linalg::mul(&cy, &gb) + dy;
+    let rows_x = ns.next_multiple_of(4);
+    let rows_y = no.next_multiple_of(4);
     Discrete {
         ns,
-        phi: phi.as_slice().to_vec(),
-        g: g.as_slice().to_vec(),
-        cy: cy.as_slice().to_vec(),
-        dy: dy.as_slice().to_vec(),
+        step: stack(&phi, &g, rows_x),
+        rows_x,
+        out: stack(&cy, &dy, rows_y),
+        rows_y,
         fd1_qdot: -ct[0],
-        no,
     }
 }
 
@@ -292,10 +300,10 @@ fn run(
     let first = w.first_sample(w.time_samples_per_period);
     let total = w.time_steps();
     let ns = sys.ns;
-    let mut xi = vec![0.0; ns];
-    let mut next = vec![0.0; ns];
-    let mut q = vec![0.0; n];
-    let mut y = vec![0.0; sys.no];
+    // z = [ξ; q]: the state, then this step's road input.
+    let mut z = vec![0.0; ns + n];
+    let mut next = vec![0.0; sys.rows_x];
+    let mut y = vec![0.0; sys.rows_y];
     let mut sumsq = [0.0f64; DISP0];
     let mut disp_max = vec![0.0f64; n];
     let mut hist = Histories {
@@ -305,11 +313,10 @@ fn run(
     };
     let mut disp_series: Vec<Vec<f64>> = vec![Vec::new(); if travel_limit_m.is_some() { n } else { 0 }];
     for j in 0..total {
-        let qdot1 = samples.at(j, &mut q);
+        let qdot1 = samples.at(j, &mut z[ns..]);
         if j >= first {
             y.iter_mut().for_each(|v| *v = 0.0);
-            gemv_acc(&sys.cy, sys.no, &xi, &mut y);
-            gemv_acc(&sys.dy, sys.no, &q, &mut y);
+            gemv_acc(&sys.out, sys.rows_y, &z, &mut y);
             y[FD1] += sys.fd1_qdot * qdot1;
             for (s, v) in sumsq.iter_mut().zip(&y) {
                 *s += v * v;
@@ -323,7 +330,7 @@ fn run(
             if keep_every > 0 && (j - first) % keep_every == 0 {
                 hist.t_s.push(j as f64 * dt);
                 for i in 0..n {
-                    hist.road_m[i].push(q[i]);
+                    hist.road_m[i].push(z[ns + i]);
                     hist.disp_m[i].push(y[DISP0 + i]);
                 }
                 hist.acc1_m_per_s2.push(y[ACC1]);
@@ -334,9 +341,8 @@ fn run(
         }
         if j + 1 < total {
             next.iter_mut().for_each(|v| *v = 0.0);
-            gemv_acc(&sys.phi, ns, &xi, &mut next);
-            gemv_acc(&sys.g, ns, &q, &mut next);
-            std::mem::swap(&mut xi, &mut next);
+            gemv_acc(&sys.step, sys.rows_x, &z, &mut next);
+            z[..ns].copy_from_slice(&next[..ns]);
         }
     }
     let count = (total - first) as f64;
