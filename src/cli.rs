@@ -45,7 +45,9 @@ pub fn run(args: &[String]) -> Result<(), Failure> {
             println!("{USAGE}");
             Ok(())
         }
-        other => Err(Failure::Usage(format!("unknown command '{other}'\n{USAGE}"))),
+        other => Err(Failure::Usage(format!(
+            "unknown command '{other}'\n{USAGE}"
+        ))),
     }
 }
 
@@ -62,11 +64,20 @@ pub(crate) fn parse_u64(flag: &str, s: &str, max: u64) -> Result<u64, Failure> {
         .parse::<u64>()
         .ok()
         .filter(|v| *v <= max)
-        .ok_or_else(|| Failure::Usage(format!("{flag}: expected a whole number from 0 to {max}, got '{s}'")))
+        .ok_or_else(|| {
+            Failure::Usage(format!(
+                "{flag}: expected a whole number from 0 to {max}, got '{s}'"
+            ))
+        })
 }
 
 /// `V` (every wheel) or `V1,..,Vn` (one per wheel).
-pub(crate) fn parse_per_wheel(flag: &str, s: &str, wheels: usize, unit: &str) -> Result<Vec<f64>, Failure> {
+pub(crate) fn parse_per_wheel(
+    flag: &str,
+    s: &str,
+    wheels: usize,
+    unit: &str,
+) -> Result<Vec<f64>, Failure> {
     let parts: Vec<&str> = s.split(',').collect();
     if parts.len() != 1 && parts.len() != wheels {
         return Err(Failure::Usage(format!(
@@ -104,16 +115,27 @@ fn simulate(args: &[String]) -> Result<(), Failure> {
     while let Some(arg) = p.next()? {
         match arg {
             Long("road") => conditions.road.spectrum = parse_road(&p.value()?.string()?)?,
-            Long("speed") => conditions.speed_kmh = parse_f64("--speed", &p.value()?.string()?, "km/h")?,
-            Long("seed") => conditions.seed = parse_u64("--seed", &p.value()?.string()?, crate::response::MAX_SEED)?,
-            Long("ks") => alloc.ks_n_per_m = parse_per_wheel("--ks", &p.value()?.string()?, n, "N/m")?,
-            Long("cs") => alloc.cs_ns_per_m = parse_per_wheel("--cs", &p.value()?.string()?, n, "N s/m")?,
+            Long("speed") => {
+                conditions.speed_kmh = parse_f64("--speed", &p.value()?.string()?, "km/h")?
+            }
+            Long("seed") => {
+                conditions.seed =
+                    parse_u64("--seed", &p.value()?.string()?, crate::response::MAX_SEED)?
+            }
+            Long("ks") => {
+                alloc.ks_n_per_m = parse_per_wheel("--ks", &p.value()?.string()?, n, "N/m")?
+            }
+            Long("cs") => {
+                alloc.cs_ns_per_m = parse_per_wheel("--cs", &p.value()?.string()?, n, "N s/m")?
+            }
             Long("method") => {
                 method = match p.value()?.string()?.as_str() {
                     "steady" => Method::Steady,
                     "time" => Method::Time,
                     other => {
-                        return Err(Failure::Usage(format!("--method: expected steady or time, got '{other}'")))
+                        return Err(Failure::Usage(format!(
+                            "--method: expected steady or time, got '{other}'"
+                        )))
                     }
                 }
             }
@@ -162,23 +184,47 @@ fn simulate_text(r: &Report, c: &Conditions, ev: &Evaluator) -> String {
     );
     let _ = writeln!(s, "\n{:<26} {:>12}  unit", "index", "value");
     for j in 0..5 {
-        let _ = writeln!(s, "{:<26} {:>12.5}  {}", NAMES[j], r.indexes.pi[j], UNITS[j]);
+        let _ = writeln!(
+            s,
+            "{:<26} {:>12.5}  {}",
+            NAMES[j], r.indexes.pi[j], UNITS[j]
+        );
     }
-    let _ = writeln!(s, "{:<26} {:>12.5}  m/s²", "body-centre RMS acc.", r.indexes.cg_acc_rms);
+    let _ = writeln!(
+        s,
+        "{:<26} {:>12.5}  m/s²",
+        "body-centre RMS acc.", r.indexes.cg_acc_rms
+    );
     let _ = writeln!(
         s,
         "{:<26} {:>12.6}  m{}",
         "constraint violation",
         r.indexes.violation,
-        if r.indexes.violation > 0.0 { "  (infeasible)" } else { "  (feasible)" }
+        if r.indexes.violation > 0.0 {
+            "  (infeasible)"
+        } else {
+            "  (feasible)"
+        }
     );
-    let _ = writeln!(s, "\n{:>5} {:>14} {:>16}", "wheel", "max disp (m)", "static load (N)");
+    let _ = writeln!(
+        s,
+        "\n{:>5} {:>14} {:>16}",
+        "wheel", "max disp (m)", "static load (N)"
+    );
     for (i, (d, l)) in r.indexes.max_disp.iter().zip(&r.static_load).enumerate() {
         let _ = writeln!(s, "{:>5} {:>14.5} {:>16.1}", i + 1, d, l);
     }
-    let _ = writeln!(s, "\n{:<28} {:>10} {:>14}", "mode", "freq (Hz)", "damping ratio");
+    let _ = writeln!(
+        s,
+        "\n{:<28} {:>10} {:>14}",
+        "mode", "freq (Hz)", "damping ratio"
+    );
     for m in &r.modes {
-        let _ = writeln!(s, "{:<28} {:>10.3} {:>14.3}", m.label, m.freq_hz, m.damping_ratio);
+        let _ = writeln!(
+            s,
+            "{:<28} {:>10.3} {:>14.3}",
+            m.label, m.freq_hz, m.damping_ratio
+        );
     }
     s
 }

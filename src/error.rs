@@ -40,11 +40,19 @@ impl fmt::Display for InputError {
 impl std::error::Error for InputError {}
 
 /// Checks `lo <= value <= hi` and finiteness, naming the field and the unit in the message.
-pub fn check_range(field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<(), InputError> {
+pub fn check_range(
+    field: &str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<(), InputError> {
     if !value.is_finite() || value < lo || value > hi {
         return Err(InputError::new(
             field,
-            format!("must be a number from {lo} to {hi} {unit}, got {value}").trim_end().to_string(),
+            format!("must be a number from {lo} to {hi} {unit}, got {value}")
+                .trim_end()
+                .to_string(),
         ));
     }
     Ok(())

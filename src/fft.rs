@@ -32,7 +32,13 @@ impl Synthesis {
         let bitrev = if n.is_power_of_two() {
             let bits = n.trailing_zeros();
             (0..n)
-                .map(|i| if bits == 0 { 0 } else { i.reverse_bits() >> (usize::BITS - bits) })
+                .map(|i| {
+                    if bits == 0 {
+                        0
+                    } else {
+                        i.reverse_bits() >> (usize::BITS - bits)
+                    }
+                })
                 .collect()
         } else {
             Vec::new()

@@ -59,7 +59,12 @@ pub struct Indexes {
 
 impl Indexes {
     /// `static_load_1_n` is wheel 1's static tyre load, for the dynamic load coefficient.
-    pub fn from_summary(s: &Summary, vehicle: &Vehicle, static_load_1_n: f64, c: &Constraints) -> Indexes {
+    pub fn from_summary(
+        s: &Summary,
+        vehicle: &Vehicle,
+        static_load_1_n: f64,
+        c: &Constraints,
+    ) -> Indexes {
         let mut violation = 0.0;
         if c.front_wheel_rule {
             for side in [Side::Left, Side::Right] {
@@ -73,7 +78,11 @@ impl Indexes {
             }
         }
         if let Some(limit) = c.travel_limit_m {
-            violation += s.disp_max_m.iter().map(|d| (d - limit).max(0.0)).sum::<f64>();
+            violation += s
+                .disp_max_m
+                .iter()
+                .map(|d| (d - limit).max(0.0))
+                .sum::<f64>();
         }
         Indexes {
             pi: [

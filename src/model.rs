@@ -97,7 +97,10 @@ impl Model {
         let k = self.stiffness_matrix();
         let u = match k.clone().cholesky() {
             Some(c) => c.solve(&f),
-            None => k.lu().solve(&f).unwrap_or_else(|| DVector::zeros(self.dof())),
+            None => k
+                .lu()
+                .solve(&f)
+                .unwrap_or_else(|| DVector::zeros(self.dof())),
         };
         (0..n)
             .map(|i| -self.vehicle.wheels[i].tyre_stiffness_n_per_m * u[3 + i])
@@ -200,7 +203,9 @@ fn label_for(energy: &[f64], wheels: usize) -> String {
     let body = energy[0] + energy[1] + energy[2];
     if total > 0.0 && body >= 0.5 * total {
         let names = ["bounce", "pitch", "roll"];
-        let k = (0..3).max_by(|&a, &b| energy[a].total_cmp(&energy[b])).unwrap_or(0);
+        let k = (0..3)
+            .max_by(|&a, &b| energy[a].total_cmp(&energy[b]))
+            .unwrap_or(0);
         return names[k].to_string();
     }
     let wheel_total = total - body;

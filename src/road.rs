@@ -27,7 +27,12 @@ pub enum GjbRoad {
 }
 
 impl GjbRoad {
-    pub const ALL: [GjbRoad; 4] = [GjbRoad::Paved, GjbRoad::Gobi, GjbRoad::Rough, GjbRoad::Gravel];
+    pub const ALL: [GjbRoad; 4] = [
+        GjbRoad::Paved,
+        GjbRoad::Gobi,
+        GjbRoad::Rough,
+        GjbRoad::Gravel,
+    ];
 
     /// Profile RMS (m). Gobi is set so the baseline gives PI1 = 2.371 m/s² at 50 km/h; the
     /// others scale Gobi by the paper's Table 1 body-acceleration ratios.
@@ -116,13 +121,18 @@ impl Spectrum {
     pub fn psd_m3(&self, n_cycles_per_m: f64) -> f64 {
         match *self {
             Spectrum::Gjb { road } => rational(road.sigma_m(), GJB_ALPHA_PER_M, n_cycles_per_m),
-            Spectrum::Iso { class } => power_law(class.g0_m3(), ISO_N0_CYCLES_PER_M, 2.0, n_cycles_per_m),
+            Spectrum::Iso { class } => {
+                power_law(class.g0_m3(), ISO_N0_CYCLES_PER_M, 2.0, n_cycles_per_m)
+            }
             Spectrum::PowerLaw {
                 g0_m3,
                 n0_cycles_per_m,
                 waviness,
             } => power_law(g0_m3, n0_cycles_per_m, waviness, n_cycles_per_m),
-            Spectrum::Rational { sigma_m, alpha_per_m } => rational(sigma_m, alpha_per_m, n_cycles_per_m),
+            Spectrum::Rational {
+                sigma_m,
+                alpha_per_m,
+            } => rational(sigma_m, alpha_per_m, n_cycles_per_m),
         }
     }
 
@@ -155,10 +165,18 @@ impl Spectrum {
                 waviness,
             } => {
                 check_range("road.spectrum.g0_m3", g0_m3, 0.0, 1.0, "m³")?;
-                check_positive("road.spectrum.n0_cycles_per_m", n0_cycles_per_m, 10.0, "cycles/m")?;
+                check_positive(
+                    "road.spectrum.n0_cycles_per_m",
+                    n0_cycles_per_m,
+                    10.0,
+                    "cycles/m",
+                )?;
                 check_range("road.spectrum.waviness", waviness, 0.5, 4.0, "")
             }
-            Spectrum::Rational { sigma_m, alpha_per_m } => {
+            Spectrum::Rational {
+                sigma_m,
+                alpha_per_m,
+            } => {
                 check_range("road.spectrum.sigma_m", sigma_m, 0.0, 1.0, "m")?;
                 check_positive("road.spectrum.alpha_per_m", alpha_per_m, 100.0, "1/m")
             }
@@ -191,7 +209,9 @@ pub struct RoadSetup {
 impl Default for RoadSetup {
     fn default() -> Self {
         RoadSetup {
-            spectrum: Spectrum::Gjb { road: GjbRoad::Gobi },
+            spectrum: Spectrum::Gjb {
+                road: GjbRoad::Gobi,
+            },
             harmonics: 200,
             n_lo_cycles_per_m: 0.011,
             n_hi_cycles_per_m: 2.83,
@@ -208,11 +228,24 @@ impl RoadSetup {
         if self.harmonics < 1 || self.harmonics > MAX_HARMONICS {
             return Err(InputError::new(
                 "road.harmonics",
-                format!("must be a whole number from 1 to {MAX_HARMONICS}, got {}", self.harmonics),
+                format!(
+                    "must be a whole number from 1 to {MAX_HARMONICS}, got {}",
+                    self.harmonics
+                ),
             ));
         }
-        check_positive("road.n_lo_cycles_per_m", self.n_lo_cycles_per_m, 10.0, "cycles/m")?;
-        check_positive("road.n_hi_cycles_per_m", self.n_hi_cycles_per_m, 20.0, "cycles/m")?;
+        check_positive(
+            "road.n_lo_cycles_per_m",
+            self.n_lo_cycles_per_m,
+            10.0,
+            "cycles/m",
+        )?;
+        check_positive(
+            "road.n_hi_cycles_per_m",
+            self.n_hi_cycles_per_m,
+            20.0,
+            "cycles/m",
+        )?;
         if self.n_hi_cycles_per_m <= self.n_lo_cycles_per_m {
             return Err(InputError::new(
                 "road.n_hi_cycles_per_m",
@@ -307,7 +340,9 @@ impl Road {
     pub fn height_m(&self, left: bool, s_m: f64) -> f64 {
         let ph = self.phases(left);
         (0..self.len())
-            .map(|k| self.amplitude_m[k] * libm::sin(2.0 * PI * self.n_cycles_per_m[k] * s_m + ph[k]))
+            .map(|k| {
+                self.amplitude_m[k] * libm::sin(2.0 * PI * self.n_cycles_per_m[k] * s_m + ph[k])
+            })
             .sum()
     }
 

@@ -114,8 +114,18 @@ impl Vehicle {
 
     pub fn validate(&self) -> Result<(), InputError> {
         check_positive("vehicle.body_mass_kg", self.body_mass_kg, 1e6, "kg")?;
-        check_positive("vehicle.pitch_inertia_kg_m2", self.pitch_inertia_kg_m2, 1e8, "kg m²")?;
-        check_positive("vehicle.roll_inertia_kg_m2", self.roll_inertia_kg_m2, 1e8, "kg m²")?;
+        check_positive(
+            "vehicle.pitch_inertia_kg_m2",
+            self.pitch_inertia_kg_m2,
+            1e8,
+            "kg m²",
+        )?;
+        check_positive(
+            "vehicle.roll_inertia_kg_m2",
+            self.roll_inertia_kg_m2,
+            1e8,
+            "kg m²",
+        )?;
         check_positive("vehicle.rut_distance_m", self.rut_distance_m, 10.0, "m")?;
         for (i, w) in self.wheels.iter().enumerate() {
             let f = |name: &str| format!("vehicle.wheels[{}].{name}", i + 1);
@@ -128,8 +138,19 @@ impl Vehicle {
                 ));
             }
             check_positive(&f("mass_kg"), w.mass_kg, 1e4, "kg")?;
-            check_positive(&f("tyre_stiffness_n_per_m"), w.tyre_stiffness_n_per_m, 1e9, "N/m")?;
-            check_range(&f("tyre_damping_ns_per_m"), w.tyre_damping_ns_per_m, 0.0, 1e7, "N s/m")?;
+            check_positive(
+                &f("tyre_stiffness_n_per_m"),
+                w.tyre_stiffness_n_per_m,
+                1e9,
+                "N/m",
+            )?;
+            check_range(
+                &f("tyre_damping_ns_per_m"),
+                w.tyre_damping_ns_per_m,
+                0.0,
+                1e7,
+                "N s/m",
+            )?;
         }
         for side in [Side::Left, Side::Right] {
             let on_side: Vec<usize> = (0..self.wheels.len())
@@ -195,12 +216,19 @@ impl Allocation {
     }
 
     pub fn baseline(vehicle: &Vehicle) -> Self {
-        Self::uniform(vehicle.wheel_count(), BASELINE_KS_N_PER_M, BASELINE_CS_NS_PER_M)
+        Self::uniform(
+            vehicle.wheel_count(),
+            BASELINE_KS_N_PER_M,
+            BASELINE_CS_NS_PER_M,
+        )
     }
 
     pub fn validate(&self, vehicle: &Vehicle) -> Result<(), InputError> {
         let n = vehicle.wheel_count();
-        for (name, v) in [("ks_n_per_m", &self.ks_n_per_m), ("cs_ns_per_m", &self.cs_ns_per_m)] {
+        for (name, v) in [
+            ("ks_n_per_m", &self.ks_n_per_m),
+            ("cs_ns_per_m", &self.cs_ns_per_m),
+        ] {
             if v.len() != n {
                 return Err(InputError::new(
                     format!("allocation.{name}"),

@@ -17,9 +17,9 @@ use crate::road::RoadSetup;
 use crate::vehicle::Vehicle;
 use serde::{Deserialize, Serialize};
 
-/// Most samples (over all wheels and harmonics) one evaluation may touch: a guard against a
-/// setup that would exhaust memory, e.g. a very long window at a tiny time step.
-pub const MAX_WORK: f64 = 2.0e9;
+/// Most time steps a time-domain run may take (about 33 minutes of driving at 1 ms): refuses
+/// a setup that would freeze a page or exhaust memory, e.g. a 10-minute window at 0.1 ms.
+pub const MAX_TIME_STEPS: usize = 2_000_000;
 
 /// Where and how fast the vehicle drives, and how the time window is laid out.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,21 +62,22 @@ impl Conditions {
         if self.seed > MAX_SEED {
             return Err(InputError::new(
                 "seed",
-                format!("must be a whole number from 0 to {MAX_SEED}, got {}", self.seed),
+                format!(
+                    "must be a whole number from 0 to {MAX_SEED}, got {}",
+                    self.seed
+                ),
             ));
         }
         check_range("time_step_s", self.time_step_s, 1e-5, 0.01, "s")?;
         check_range("min_window_s", self.min_window_s, 1.0, 600.0, "s")?;
         check_range("fade_m", self.fade_m, 0.0, 100.0, "m")?;
         check_range("settle_s", self.settle_s, 0.0, 60.0, "s")?;
-        let w = Window::new(self, vehicle);
-        let work = w.time_steps() as f64 * (vehicle.wheel_count() as f64 + self.road.harmonics as f64 / 64.0);
-        if work > MAX_WORK {
+        let steps = Window::new(self, vehicle).time_steps();
+        if steps > MAX_TIME_STEPS {
             return Err(InputError::new(
                 "time_step_s",
                 format!(
-                    "this setup needs {:.2e} sample-operations per simulation; the limit is {MAX_WORK:.0e}: lengthen time_step_s, shorten min_window_s or lower the speed range",
-                    work
+                    "this setup needs {steps} time steps (window, settling and fade-in at this speed and step); the limit is {MAX_TIME_STEPS}: lengthen time_step_s or shorten min_window_s"
                 ),
             ));
         }
@@ -140,7 +141,8 @@ impl Window {
 
     /// Steps of a time-domain run: from rest to the end of the window.
     pub fn time_steps(&self) -> usize {
-        self.first_sample(self.time_samples_per_period) + self.periods * self.time_samples_per_period
+        self.first_sample(self.time_samples_per_period)
+            + self.periods * self.time_samples_per_period
     }
 }
 
@@ -163,19 +165,30 @@ pub struct Summary {
     pub limit_hits: Vec<usize>,
 }
 
-/// Counts excursions of |y| above `limit` (entries into the region, not samples).
-pub(crate) fn count_excursions(samples: impl Iterator<Item = f64>, limit: Option<f64>) -> usize {
-    let Some(limit) = limit else { return 0 };
-    let mut hits = 0;
-    let mut above = false;
-    for y in samples {
-        let now = y.abs() > limit;
-        if now && !above {
-            hits += 1;
+/// Counts excursions of |y| above a travel limit: entries into the region, not samples.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Excursions {
+    limit: f64,
+    above: bool,
+    pub hits: usize,
+}
+
+impl Excursions {
+    pub fn new(limit: Option<f64>) -> Self {
+        Excursions {
+            limit: limit.unwrap_or(f64::INFINITY),
+            above: false,
+            hits: 0,
         }
-        above = now;
     }
-    hits
+
+    pub fn push(&mut self, y: f64) {
+        let now = y.abs() > self.limit;
+        if now && !self.above {
+            self.hits += 1;
+        }
+        self.above = now;
+    }
 }
 
 pub(crate) fn validate_travel_limit(limit: Option<f64>) -> Result<(), InputError> {
@@ -217,7 +230,11 @@ pub enum Method {
 }
 
 impl Evaluator {
-    pub fn new(vehicle: &Vehicle, conditions: &Conditions, constraints: &Constraints) -> Result<Evaluator, InputError> {
+    pub fn new(
+        vehicle: &Vehicle,
+        conditions: &Conditions,
+        constraints: &Constraints,
+    ) -> Result<Evaluator, InputError> {
         vehicle.validate()?;
         conditions.validate(vehicle)?;
         constraints.validate()?;
@@ -245,12 +262,23 @@ impl Evaluator {
     pub fn evaluate(&self, alloc: &Allocation) -> Result<Indexes, InputError> {
         let model = self.model(alloc)?;
         let w1 = model.static_loads_n()[0];
-        let s = self.plan.evaluate(&self.vehicle, alloc, self.constraints.travel_limit_m);
-        Ok(Indexes::from_summary(&s, &self.vehicle, w1, &self.constraints))
+        let s = self
+            .plan
+            .evaluate(&self.vehicle, alloc, self.constraints.travel_limit_m);
+        Ok(Indexes::from_summary(
+            &s,
+            &self.vehicle,
+            w1,
+            &self.constraints,
+        ))
     }
 
     /// Time-domain run with histories decimated by `keep_every` (0 keeps none).
-    pub fn simulate(&self, alloc: &Allocation, keep_every: usize) -> Result<(Indexes, time::TimeResult), InputError> {
+    pub fn simulate(
+        &self,
+        alloc: &Allocation,
+        keep_every: usize,
+    ) -> Result<(Indexes, time::TimeResult), InputError> {
         let model = self.model(alloc)?;
         let w1 = model.static_loads_n()[0];
         let r = time::simulate(
@@ -260,7 +288,10 @@ impl Evaluator {
             self.constraints.travel_limit_m,
             keep_every,
         )?;
-        Ok((Indexes::from_summary(&r.summary, &self.vehicle, w1, &self.constraints), r))
+        Ok((
+            Indexes::from_summary(&r.summary, &self.vehicle, w1, &self.constraints),
+            r,
+        ))
     }
 
     pub fn report(&self, alloc: &Allocation, method: Method) -> Result<Report, InputError> {

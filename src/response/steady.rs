@@ -8,7 +8,7 @@
 //! periodic in the road period P. One FFT per signal gives `S` over a period; the window then
 //! costs a complex multiply per sample.
 
-use super::{count_excursions, Conditions, Summary, Window};
+use super::{Conditions, Excursions, Summary, Window};
 use crate::error::InputError;
 use crate::fft::Synthesis;
 use crate::road::Road;
@@ -59,15 +59,22 @@ impl SteadyPlan {
         let window = Window::new(conditions, vehicle);
         let v = window.speed_m_per_s;
         let n = road.len();
-        let omega: Vec<f64> = road.n_cycles_per_m.iter().map(|nk| 2.0 * PI * v * nk).collect();
+        let omega: Vec<f64> = road
+            .n_cycles_per_m
+            .iter()
+            .map(|nk| 2.0 * PI * v * nk)
+            .collect();
         let delays = vehicle.delay_distances_m();
         let mut q = Vec::with_capacity(n * vehicle.wheel_count());
         for (i, w) in vehicle.wheels.iter().enumerate() {
             let left = w.ly_m > 0.0;
             q.extend((0..n).map(|k| road.wheel_amplitude(left, delays[i], k)));
         }
-        let wavelengths = (conditions.road.n_hi_cycles_per_m / road.dn_cycles_per_m).ceil() as usize;
-        let samples = (SAMPLES_PER_WAVELENGTH * wavelengths).max(n + 1).next_power_of_two();
+        let wavelengths =
+            (conditions.road.n_hi_cycles_per_m / road.dn_cycles_per_m).ceil() as usize;
+        let samples = (SAMPLES_PER_WAVELENGTH * wavelengths)
+            .max(n + 1)
+            .next_power_of_two();
         let first = window.first_sample(samples);
         let ratio = road.n_cycles_per_m[0] / road.dn_cycles_per_m;
         let carrier = (0..window.periods * samples)
@@ -115,7 +122,15 @@ impl SteadyPlan {
         for k in 0..nh {
             let w = self.omega[k];
             let w2 = w * w;
-            let u = body_response(vehicle, alloc, w, |i| self.q[i * nh + k], &mut s, &mut dd, &mut g);
+            let u = body_response(
+                vehicle,
+                alloc,
+                w,
+                |i| self.q[i * nh + k],
+                &mut s,
+                &mut dd,
+                &mut g,
+            );
             let mut xt1 = Complex64::default();
             let mut rel1 = Complex64::default();
             let mut z1 = Complex64::default();
@@ -144,7 +159,12 @@ impl SteadyPlan {
     }
 
     /// The evaluator the optimiser calls. `vehicle` and `alloc` must be validated.
-    pub fn evaluate(&self, vehicle: &Vehicle, alloc: &Allocation, travel_limit_m: Option<f64>) -> Summary {
+    pub fn evaluate(
+        &self,
+        vehicle: &Vehicle,
+        alloc: &Allocation,
+        travel_limit_m: Option<f64>,
+    ) -> Summary {
         let m = self.samples;
         let mut spectra = vec![Complex64::default(); self.wheels * m];
         let harmonics = self.solve(vehicle, alloc, |i, k, d| spectra[i * m + k] = d);
@@ -203,15 +223,21 @@ impl SteadyPlan {
                 best = b + (c - a) * (c - a) / (8.0 * curvature);
             }
         }
-        let hits = count_excursions((0..len).map(|j| self.sample(periodic, j)), limit);
-        (best, hits)
+        let mut hits = Excursions::new(limit);
+        if limit.is_some() {
+            (0..len).for_each(|j| hits.push(self.sample(periodic, j)));
+        }
+        (best, hits.hits)
     }
 
     /// One-sided power spectral density of z̈_1 at each harmonic ((m/s²)²/Hz), and the
     /// frequencies (Hz). Exact: each harmonic's power spread over its bin Δf.
     pub fn acc1_psd(&self, vehicle: &Vehicle, alloc: &Allocation) -> (Vec<f64>, Vec<f64>) {
         let h = self.solve(vehicle, alloc, |_, _, _| {});
-        let psd = h.iter().map(|h| h.acc1.norm_sqr() / 2.0 / self.df_hz).collect();
+        let psd = h
+            .iter()
+            .map(|h| h.acc1.norm_sqr() / 2.0 / self.df_hz)
+            .collect();
         (self.freq_hz(), psd)
     }
 }
@@ -229,7 +255,11 @@ fn body_response(
     g: &mut [Complex64],
 ) -> [Complex64; 3] {
     let w2 = w * w;
-    let body = [vehicle.body_mass_kg, vehicle.pitch_inertia_kg_m2, vehicle.roll_inertia_kg_m2];
+    let body = [
+        vehicle.body_mass_kg,
+        vehicle.pitch_inertia_kg_m2,
+        vehicle.roll_inertia_kg_m2,
+    ];
     let mut a = [[Complex64::default(); 3]; 3];
     let mut rhs = [Complex64::default(); 3];
     for r in 0..3 {
@@ -266,8 +296,20 @@ pub fn response_at(
     q: &[Complex64],
 ) -> ([Complex64; 3], Vec<Complex64>) {
     let n = vehicle.wheel_count();
-    let (mut s, mut dd, mut g) = (vec![Complex64::default(); n], vec![Complex64::default(); n], vec![Complex64::default(); n]);
-    let u = body_response(vehicle, alloc, omega_rad_per_s, |i| q[i], &mut s, &mut dd, &mut g);
+    let (mut s, mut dd, mut g) = (
+        vec![Complex64::default(); n],
+        vec![Complex64::default(); n],
+        vec![Complex64::default(); n],
+    );
+    let u = body_response(
+        vehicle,
+        alloc,
+        omega_rad_per_s,
+        |i| q[i],
+        &mut s,
+        &mut dd,
+        &mut g,
+    );
     let xt = (0..n)
         .map(|i| {
             let wh = &vehicle.wheels[i];

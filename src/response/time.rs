@@ -8,7 +8,7 @@
 //! Tyre damping makes the wheel force depend on q̇. The state `ξ₂ = u̇ − M⁻¹ C_q q` removes
 //! that derivative from the input, so the hold only ever interpolates q.
 
-use super::{count_excursions, Conditions, Summary, Window};
+use super::{Conditions, Excursions, Summary, Window};
 use crate::error::InputError;
 use crate::fft::Synthesis;
 use crate::linalg;
@@ -82,7 +82,14 @@ pub fn simulate(
     conditions.validate(vehicle)?;
     let road = Road::new(&conditions.road, vehicle.rut_distance_m, conditions.seed);
     let window = Window::new(conditions, vehicle);
-    Ok(run(&model, &road, conditions, &window, travel_limit_m, keep_every))
+    Ok(run(
+        &model,
+        &road,
+        conditions,
+        &window,
+        travel_limit_m,
+        keep_every,
+    ))
 }
 
 struct Discrete {
@@ -245,7 +252,8 @@ impl RoadSamples {
         let periodic_rate1 = (vehicle.wheels[0].tyre_damping_ns_per_m != 0.0).then(|| {
             synth(&|k| {
                 let omega = 2.0 * PI * v * road.n_cycles_per_m[k];
-                road.wheel_amplitude(vehicle.wheels[0].ly_m > 0.0, 0.0, k) * Complex64::new(0.0, omega)
+                road.wheel_amplitude(vehicle.wheels[0].ly_m > 0.0, 0.0, k)
+                    * Complex64::new(0.0, omega)
             })
         });
         RoadSamples {
@@ -311,7 +319,7 @@ fn run(
         disp_m: vec![Vec::new(); n],
         ..Histories::default()
     };
-    let mut disp_series: Vec<Vec<f64>> = vec![Vec::new(); if travel_limit_m.is_some() { n } else { 0 }];
+    let mut hits = vec![Excursions::new(travel_limit_m); n];
     for j in 0..total {
         let qdot1 = samples.at(j, &mut z[ns..]);
         if j >= first {
@@ -324,8 +332,10 @@ fn run(
             for i in 0..n {
                 disp_max[i] = disp_max[i].max(y[DISP0 + i].abs());
             }
-            for (i, series) in disp_series.iter_mut().enumerate() {
-                series.push(y[DISP0 + i]);
+            if travel_limit_m.is_some() {
+                for (i, h) in hits.iter_mut().enumerate() {
+                    h.push(y[DISP0 + i]);
+                }
             }
             if keep_every > 0 && (j - first) % keep_every == 0 {
                 hist.t_s.push(j as f64 * dt);
@@ -355,14 +365,7 @@ fn run(
             pitch_acc_rms_rad_per_s2: rms(PITCH_ACC),
             fd1_rms_n: rms(FD1),
             cg_acc_rms_m_per_s2: rms(CG_ACC),
-            limit_hits: if disp_series.is_empty() {
-                vec![0; n]
-            } else {
-                disp_series
-                    .into_iter()
-                    .map(|s| count_excursions(s.into_iter(), travel_limit_m))
-                    .collect()
-            },
+            limit_hits: hits.iter().map(|h| h.hits).collect(),
         },
         histories: hist,
         time_step_s: dt,
