@@ -1,11 +1,216 @@
 //! The `study` and `bench` commands.
 
-use crate::cli::Failure;
+use crate::cli::{parse_road, parse_u64, Failure};
+use crate::indexes::{Constraints, NAMES, UNITS};
+use crate::objective::Mode;
+use crate::response::{Conditions, Evaluator};
+use crate::setup::Setup;
+use crate::study::{run_native, StudyReport};
+use crate::vehicle::{Allocation, Vehicle};
+use lexopt::prelude::*;
+use std::fmt::Write as _;
+use std::time::Instant;
 
-pub fn study(_args: &[String]) -> Result<(), Failure> {
-    Err(Failure::Usage("study: not built yet".into()))
+fn parse_weights(s: &str, setup: &mut Setup) -> Result<(), Failure> {
+    match s {
+        "equal" => setup.weights.custom = Some([0.2; 5]),
+        "expert" => setup.weights.custom = None,
+        list => {
+            let v: Vec<f64> = list
+                .split(',')
+                .map(|p| crate::cli::parse_f64("--weights", p, "weight"))
+                .collect::<Result<_, _>>()?;
+            let w: [f64; 5] = v.try_into().map_err(|v: Vec<f64>| {
+                Failure::Usage(format!("--weights: expected equal, expert or 5 comma-separated weights, got {} numbers", v.len()))
+            })?;
+            setup.weights.custom = Some(w);
+        }
+    }
+    Ok(())
 }
 
-pub fn bench(_args: &[String]) -> Result<(), Failure> {
-    Err(Failure::Usage("bench: not built yet".into()))
+pub fn threads_available() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Parses the study flags into a setup; returns it with the thread count and the JSON path.
+pub fn parse_study(args: &[String]) -> Result<(Setup, usize, Option<String>), Failure> {
+    let mut setup = Setup::default();
+    let mut threads = threads_available();
+    let mut json = None;
+    let mut p = lexopt::Parser::from_args(args.iter().cloned());
+    while let Some(arg) = p.next()? {
+        match arg {
+            Long("road") => setup.conditions.road.spectrum = parse_road(&p.value()?.string()?)?,
+            Long("speed") => setup.conditions.speed_kmh = crate::cli::parse_f64("--speed", &p.value()?.string()?, "km/h")?,
+            Long("seed") => setup.conditions.seed = parse_u64("--seed", &p.value()?.string()?, crate::response::MAX_SEED)?,
+            Long("mode") => {
+                let m = p.value()?.string()?;
+                setup.design.mode = Mode::parse(&m)
+                    .ok_or_else(|| Failure::Usage(format!("--mode: expected symmetric, free or uniform, got '{m}'")))?;
+            }
+            Long("weights") => parse_weights(&p.value()?.string()?, &mut setup)?,
+            Long("particles") => setup.pso.particles = parse_u64("--particles", &p.value()?.string()?, 1000)? as usize,
+            Long("iterations") => setup.pso.max_iterations = parse_u64("--iterations", &p.value()?.string()?, 100_000)? as usize,
+            Long("sweep") => setup.study.sweep = true,
+            Long("threads") => threads = parse_u64("--threads", &p.value()?.string()?, 256)?.max(1) as usize,
+            Long("json") => json = Some(p.value()?.string()?),
+            _ => return Err(Failure::Usage(arg.unexpected().to_string())),
+        }
+    }
+    setup.validate()?;
+    Ok((setup, threads, json))
+}
+
+pub fn study(args: &[String]) -> Result<(), Failure> {
+    let (setup, threads, json) = parse_study(args)?;
+    let t = Instant::now();
+    let report = run_native(&setup, threads)?;
+    let secs = t.elapsed().as_secs_f64();
+    if let Some(path) = json {
+        let text = serde_json::to_string(&report).map_err(|e| Failure::Io(format!("cannot encode the report: {e}")))?;
+        std::fs::write(&path, text).map_err(|e| Failure::Io(format!("cannot write {path}: {e}")))?;
+    }
+    print!("{}", study_text(&report));
+    println!("\nwall time {secs:.2} s on {threads} thread(s)");
+    Ok(())
+}
+
+pub fn study_text(r: &StudyReport) -> String {
+    let mut s = String::new();
+    let c = &r.setup.conditions;
+    let _ = writeln!(
+        s,
+        "study: road {} at {} km/h, seed {}, {:?} allocation, {} particles × up to {} iterations",
+        c.road.spectrum.label(),
+        c.speed_kmh,
+        c.seed,
+        r.setup.design.mode,
+        r.setup.pso.particles,
+        r.setup.pso.max_iterations
+    );
+    let w = |v: &[f64; 5]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" ");
+    let _ = writeln!(
+        s,
+        "weights: equal {}; expert {}{}",
+        w(&r.weights_equal.w),
+        w(&r.weights_expert.w),
+        if r.weights_expert.normalised { " (normalised to sum 1)" } else { "" }
+    );
+    if let Some(t) = &r.table3 {
+        let _ = writeln!(s, "\nTable 3");
+        let _ = writeln!(
+            s,
+            "{:<26} {:>10} {:>10} {:>10} {:>9} {:>10} {:>10} {:>9}",
+            "index", "initial", "equal", "diff", "reduct.", "expert", "diff", "reduct."
+        );
+        for j in 0..5 {
+            let _ = writeln!(
+                s,
+                "{:<26} {:>10.4} {:>10.4} {:>10.4} {:>8.2}% {:>10.4} {:>10.4} {:>8.2}%   {}",
+                NAMES[j],
+                t.initial[j],
+                t.equal[j],
+                t.equal_difference[j],
+                100.0 * t.equal_reduction[j],
+                t.expert[j],
+                t.expert_difference[j],
+                100.0 * t.expert_reduction[j],
+                UNITS[j]
+            );
+        }
+    }
+    if let Some(e0) = &r.e0 {
+        let _ = writeln!(s, "\ne0 (single-index optima): {}", w(e0));
+    }
+    let _ = writeln!(s, "\n{:<8} {:>7} {:>12} {:>10}  ks per axle (kN/m) | cs per axle (kN s/m)", "run", "iters", "value", "stop");
+    let axle_list = |o: &crate::study::Optimum| {
+        let groups = r.setup.design.groups(&r.setup.vehicle);
+        let ks: Vec<String> = groups.iter().map(|g| format!("{:.1}", o.ks[g[0]] / 1e3)).collect();
+        let cs: Vec<String> = groups.iter().map(|g| format!("{:.2}", o.cs[g[0]] / 1e3)).collect();
+        format!("{} | {}", ks.join(" "), cs.join(" "))
+    };
+    for o in r.singles.iter().flatten().chain(r.equal.iter()).chain(r.expert.iter()) {
+        let stop = o.stop_reason.map_or("-".to_string(), |x| format!("{x:?}"));
+        let _ = writeln!(s, "{:<8} {:>7} {:>12.5} {:>10}  {}", o.name, o.iterations, o.value, stop, axle_list(o));
+    }
+    for rep in &r.repairs {
+        let _ = writeln!(
+            s,
+            "self-check: {} beat e0_{} ({:.5} < {:.5}); that search re-ran from the better point: e0_{} = {}",
+            rep.found_by,
+            rep.index,
+            rep.beaten_by,
+            rep.e0_before,
+            rep.index,
+            rep.e0_after.map_or("-".into(), |v| format!("{v:.5}"))
+        );
+    }
+    if let Some(ok) = r.check_passed {
+        let _ = writeln!(s, "self-check (every fused PI_j ≥ e0_j): {}", if ok { "passed" } else { "FAILED" });
+    }
+    if let Some(sweep) = &r.sweep {
+        let _ = writeln!(s, "\nsweep: {} points (road × speed), PI1 baseline / equal / expert (m/s²)", sweep.len());
+        for p in sweep {
+            let _ = writeln!(
+                s,
+                "  {:<7} {:>5} km/h  {:.3} / {:.3} / {:.3}",
+                p.road.name(),
+                p.speed_kmh,
+                p.baseline[0],
+                p.equal[0],
+                p.expert[0]
+            );
+        }
+    }
+    s
+}
+
+/// Evaluations per second of both evaluators on the default setup (one core), then the
+/// default study's wall time on one thread and on all of them.
+pub fn bench(args: &[String]) -> Result<(), Failure> {
+    let quick = args.iter().any(|a| a == "--quick");
+    let v = Vehicle::default();
+    let ev = Evaluator::new(&v, &Conditions::default(), &Constraints::default())?;
+    let a = Allocation::baseline(&v);
+    let rate = |min_s: f64, f: &dyn Fn()| {
+        f();
+        let t = Instant::now();
+        let mut n = 0usize;
+        while t.elapsed().as_secs_f64() < min_s {
+            f();
+            n += 1;
+        }
+        n as f64 / t.elapsed().as_secs_f64()
+    };
+    let steady = rate(2.0, &|| {
+        let _ = ev.evaluate(&a);
+    });
+    println!("steady-state evaluate: {steady:.0} evaluations/s (one core; target ≥ 3000)");
+    let time = rate(2.0, &|| {
+        let _ = ev.simulate(&a, 0);
+    });
+    println!("time-domain simulate:  {time:.1} simulations/s (one core; target ≥ 100)");
+    if quick {
+        return Ok(());
+    }
+    let setup = Setup::default();
+    for threads in [1, threads_available()] {
+        let t = Instant::now();
+        let r = run_native(&setup, threads)?;
+        let iters: Vec<String> = r
+            .singles
+            .iter()
+            .flatten()
+            .chain(r.equal.iter())
+            .chain(r.expert.iter())
+            .map(|o| format!("{}:{}", o.name, o.iterations))
+            .collect();
+        println!(
+            "default study on {threads} thread(s): {:.2} s (target ≤ 15 s on 2 cores); iterations {}",
+            t.elapsed().as_secs_f64(),
+            iters.join(" ")
+        );
+    }
+    Ok(())
 }

@@ -9,8 +9,12 @@ pub mod fft;
 pub mod indexes;
 pub mod linalg;
 pub mod model;
+pub mod objective;
+pub mod pso;
 pub mod response;
 pub mod road;
+pub mod setup;
+pub mod study;
 pub mod vehicle;
 
 pub use error::InputError;

@@ -13,13 +13,11 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// Tuning of the swarm. The defaults are the SPEC §8 values, which reproduce the paper's
-/// convergence in about 120 iterations; missing fields in JSON fall back to them so a saved
-/// setup stays valid when a field is added.
+/// Tuning of the swarm. The defaults are the SPEC §8 values (the paper's setup); missing
+/// fields in JSON fall back to them so a saved setup stays valid when a field is added.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct PsoSettings {
-    /// Swarm size.
     pub particles: usize,
     /// Hard cap on generations; also the span over which the inertia falls.
     pub max_iterations: usize,
@@ -181,7 +179,6 @@ impl Bounds {
         Ok(())
     }
 
-    /// Number of design variables.
     pub fn dimension(&self) -> usize {
         self.lo.len()
     }
@@ -545,7 +542,7 @@ impl Swarm {
         self.stop
     }
 
-    /// Generations evaluated so far.
+    /// Counts evaluated generations (completed `tell`s), not moves.
     pub fn iteration(&self) -> usize {
         self.iteration
     }

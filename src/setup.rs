@@ -1,0 +1,104 @@
+//! Everything a study needs, in one versioned, serialisable value: what the page edits, what
+//! a link or a project file carries, what the CLI builds from its flags.
+
+use crate::error::InputError;
+use crate::indexes::Constraints;
+use crate::objective::{Design, Weights};
+use crate::pso::PsoSettings;
+use crate::response::Conditions;
+use crate::vehicle::Vehicle;
+use serde::{Deserialize, Serialize};
+
+/// Schema version of [`Setup`]; bumped on any change that old readers would misread.
+pub const SETUP_VERSION: u32 = 1;
+
+/// Most speeds a sweep may visit.
+pub const MAX_SWEEP_SPEEDS: usize = 32;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudyOptions {
+    /// Run the speed sweep over the four GJB roads (Figures 8–11).
+    pub sweep: bool,
+    /// Sweep speeds (km/h).
+    pub sweep_speeds_kmh: Vec<f64>,
+    /// Samples kept per response history in the report.
+    pub history_points: usize,
+}
+
+impl Default for StudyOptions {
+    fn default() -> Self {
+        StudyOptions {
+            sweep: false,
+            sweep_speeds_kmh: vec![10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0],
+            history_points: 1500,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Setup {
+    pub version: u32,
+    pub vehicle: Vehicle,
+    pub conditions: Conditions,
+    pub constraints: Constraints,
+    pub design: Design,
+    pub pso: PsoSettings,
+    pub weights: Weights,
+    pub study: StudyOptions,
+}
+
+impl Default for Setup {
+    fn default() -> Self {
+        Setup {
+            version: SETUP_VERSION,
+            vehicle: Vehicle::default(),
+            conditions: Conditions::default(),
+            constraints: Constraints::default(),
+            design: Design::default(),
+            pso: PsoSettings::default(),
+            weights: Weights::default(),
+            study: StudyOptions::default(),
+        }
+    }
+}
+
+impl Setup {
+    pub fn validate(&self) -> Result<(), InputError> {
+        if self.version != SETUP_VERSION {
+            return Err(InputError::new(
+                "version",
+                format!("this build reads setup version {SETUP_VERSION}, got {}", self.version),
+            ));
+        }
+        self.vehicle.validate()?;
+        self.conditions
+            .validate(&self.vehicle)
+            .map_err(|e| e.within("conditions"))?;
+        self.constraints.validate()?;
+        self.design.validate(&self.vehicle)?;
+        self.pso.validate()?;
+        self.weights.validate()?;
+        let speeds = &self.study.sweep_speeds_kmh;
+        if speeds.is_empty() || speeds.len() > MAX_SWEEP_SPEEDS {
+            return Err(InputError::new(
+                "study.sweep_speeds_kmh",
+                format!("needs 1 to {MAX_SWEEP_SPEEDS} speeds, got {}", speeds.len()),
+            ));
+        }
+        for (i, &v) in speeds.iter().enumerate() {
+            let mut c = self.conditions.clone();
+            c.speed_kmh = v;
+            c.validate(&self.vehicle)
+                .map_err(|e| InputError::new(format!("study.sweep_speeds_kmh[{}]", i + 1), e.message))?;
+        }
+        if !(10..=20_000).contains(&self.study.history_points) {
+            return Err(InputError::new(
+                "study.history_points",
+                format!("must be a whole number from 10 to 20000, got {}", self.study.history_points),
+            ));
+        }
+        Ok(())
+    }
+}
