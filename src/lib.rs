@@ -19,6 +19,9 @@ pub mod vehicle;
 
 pub use error::InputError;
 
+#[cfg(target_arch = "wasm32")]
+pub mod web;
+
 #[cfg(not(target_arch = "wasm32"))]
 pub mod cli;
 #[cfg(not(target_arch = "wasm32"))]

@@ -1,0 +1,200 @@
+//! wasm-bindgen bindings: the page's and the workers' door into the core. No physics here:
+//! each function converts JS values with serde-wasm-bindgen, calls the core and converts back.
+//!
+//! Errors reach JS as plain objects `{field, message}` so the page can put them next to the
+//! input they name.
+
+use crate::error::InputError;
+use crate::response::{Evaluator, Method, Window};
+use crate::setup::Setup;
+use crate::study::{Job, JobOutput, JobRunner, StudyDriver};
+use crate::vehicle::Allocation;
+use serde::Serialize;
+use wasm_bindgen::prelude::*;
+
+fn to_js<T: Serialize>(value: &T) -> Result<JsValue, JsValue> {
+    // Plain objects, not JS Maps, so the page can read fields directly and JSON.stringify works.
+    let ser = serde_wasm_bindgen::Serializer::new().serialize_maps_as_objects(true);
+    value.serialize(&ser).map_err(|e| err("internal", &e.to_string()))
+}
+
+fn err(field: &str, message: &str) -> JsValue {
+    input_error(&InputError::new(field, message))
+}
+
+fn input_error(e: &InputError) -> JsValue {
+    let ser = serde_wasm_bindgen::Serializer::new().serialize_maps_as_objects(true);
+    e.serialize(&ser).unwrap_or_else(|_| JsValue::from_str(&e.to_string()))
+}
+
+fn from_js<T: serde::de::DeserializeOwned>(value: JsValue, what: &str) -> Result<T, JsValue> {
+    serde_wasm_bindgen::from_value(value).map_err(|e| err(what, &e.to_string()))
+}
+
+fn setup_from(value: JsValue) -> Result<Setup, JsValue> {
+    let setup: Setup = from_js(value, "setup")?;
+    setup.validate().map_err(|e| input_error(&e))?;
+    Ok(setup)
+}
+
+/// The embedded default setup: paper Table 5 vehicle, Gobi at 50 km/h, SPEC defaults.
+#[wasm_bindgen]
+pub fn default_setup() -> Result<JsValue, JsValue> {
+    to_js(&Setup::default())
+}
+
+/// `null` when the setup is valid, else `{field, message}`.
+#[wasm_bindgen]
+pub fn validate_setup(setup: JsValue) -> JsValue {
+    match setup_from(setup) {
+        Ok(_) => JsValue::NULL,
+        Err(e) => e,
+    }
+}
+
+#[derive(Serialize)]
+struct SetupInfo {
+    period_s: f64,
+    window_start_s: f64,
+    window_s: f64,
+    periods: usize,
+    time_step_s: f64,
+    time_steps: usize,
+    /// Wheel indexes that share one ks/cs under the allocation mode.
+    groups: Vec<Vec<usize>>,
+    expert_mean: [f64; 5],
+    expert_weights: crate::objective::WeightVector,
+    /// Most particle evaluations a study can take (7 runs, no repairs), for the cost estimate.
+    evaluations_at_most: usize,
+    sweep_points: usize,
+    static_load_baseline: Vec<f64>,
+}
+
+/// Derived facts the page shows beside the inputs: the window, the cost of a study, the
+/// expert mean. Throws `{field, message}` for an invalid setup.
+#[wasm_bindgen]
+pub fn setup_info(setup: JsValue) -> Result<JsValue, JsValue> {
+    let s = setup_from(setup)?;
+    let w = Window::new(&s.conditions, &s.vehicle);
+    let base = s.design.baseline(&s.vehicle);
+    let loads = crate::model::Model::new(&s.vehicle, &base)
+        .map_err(|e| input_error(&e))?
+        .static_loads_n();
+    to_js(&SetupInfo {
+        period_s: w.period_s,
+        window_start_s: w.t0_s,
+        window_s: w.duration_s(),
+        periods: w.periods,
+        time_step_s: w.time_step_s(),
+        time_steps: w.time_steps(),
+        groups: s.design.groups(&s.vehicle),
+        expert_mean: s.weights.expert_mean().map_err(|e| input_error(&e))?,
+        expert_weights: s.weights.expert().map_err(|e| input_error(&e))?,
+        evaluations_at_most: 7 * s.pso.particles * s.pso.max_iterations,
+        sweep_points: if s.study.sweep { 4 * s.study.sweep_speeds_kmh.len() } else { 0 },
+        static_load_baseline: loads,
+    })
+}
+
+/// Indexes, static loads and modes of one allocation (`null` = the setup's baseline).
+/// `method` is "steady" or "time".
+#[wasm_bindgen]
+pub fn simulate(setup: JsValue, allocation: JsValue, method: &str) -> Result<JsValue, JsValue> {
+    let s = setup_from(setup)?;
+    let alloc: Allocation = if allocation.is_null() || allocation.is_undefined() {
+        s.design.baseline(&s.vehicle)
+    } else {
+        from_js(allocation, "allocation")?
+    };
+    let method = match method {
+        "steady" => Method::Steady,
+        "time" => Method::Time,
+        other => return Err(err("method", &format!("expected steady or time, got '{other}'"))),
+    };
+    let ev = Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).map_err(|e| input_error(&e))?;
+    to_js(&ev.report(&alloc, method).map_err(|e| input_error(&e))?)
+}
+
+/// The study driver, on the page's main thread: it only hands out jobs and takes results.
+#[wasm_bindgen]
+pub struct Study {
+    driver: StudyDriver,
+}
+
+#[wasm_bindgen]
+impl Study {
+    #[wasm_bindgen(constructor)]
+    pub fn new(setup: JsValue) -> Result<Study, JsValue> {
+        let s = setup_from(setup)?;
+        Ok(Study {
+            driver: StudyDriver::new(&s).map_err(|e| input_error(&e))?,
+        })
+    }
+
+    /// Jobs that can start now, each with at most `max_per_job` allocations.
+    pub fn next_jobs(&mut self, max_per_job: usize) -> Result<JsValue, JsValue> {
+        to_js(&self.driver.next_jobs(max_per_job))
+    }
+
+    pub fn complete(&mut self, id: f64, output: JsValue) -> Result<(), JsValue> {
+        let output: JobOutput = from_js(output, "output")?;
+        self.driver.complete(id as u64, output).map_err(|e| input_error(&e))
+    }
+
+    pub fn cancel(&mut self) {
+        self.driver.cancel();
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.driver.is_finished()
+    }
+
+    pub fn progress(&self) -> Result<JsValue, JsValue> {
+        to_js(&self.driver.progress())
+    }
+
+    pub fn report(&self) -> Result<JsValue, JsValue> {
+        to_js(&self.driver.report())
+    }
+
+    /// The report as JSON text, byte-identical to `trackride study --json`.
+    pub fn report_json(&self) -> Result<String, JsValue> {
+        serde_json::to_string(&self.driver.report()).map_err(|e| err("report", &e.to_string()))
+    }
+}
+
+/// A worker's evaluator: runs jobs, keeping the last road's plan between them.
+#[wasm_bindgen]
+pub struct Runner {
+    runner: JobRunner,
+    setup: Option<Setup>,
+}
+
+#[wasm_bindgen]
+impl Runner {
+    #[wasm_bindgen(constructor)]
+    pub fn new() -> Runner {
+        Runner {
+            runner: JobRunner::new(),
+            setup: None,
+        }
+    }
+
+    /// Sets the study's setup once, so jobs need not carry it.
+    pub fn set_setup(&mut self, setup: JsValue) -> Result<(), JsValue> {
+        self.setup = Some(setup_from(setup)?);
+        Ok(())
+    }
+
+    pub fn run(&mut self, job: JsValue) -> Result<JsValue, JsValue> {
+        let setup = self.setup.as_ref().ok_or_else(|| err("setup", "call set_setup first"))?;
+        let job: Job = from_js(job, "job")?;
+        to_js(&self.runner.run(setup, &job).map_err(|e| input_error(&e))?)
+    }
+}
+
+impl Default for Runner {
+    fn default() -> Self {
+        Self::new()
+    }
+}
