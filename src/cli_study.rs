@@ -42,18 +42,35 @@ pub fn parse_study(args: &[String]) -> Result<(Setup, usize, Option<String>), Fa
     while let Some(arg) = p.next()? {
         match arg {
             Long("road") => setup.conditions.road.spectrum = parse_road(&p.value()?.string()?)?,
-            Long("speed") => setup.conditions.speed_kmh = crate::cli::parse_f64("--speed", &p.value()?.string()?, "km/h")?,
-            Long("seed") => setup.conditions.seed = parse_u64("--seed", &p.value()?.string()?, crate::response::MAX_SEED)?,
+            Long("speed") => {
+                setup.conditions.speed_kmh =
+                    crate::cli::parse_f64("--speed", &p.value()?.string()?, "km/h")?
+            }
+            Long("seed") => {
+                setup.conditions.seed =
+                    parse_u64("--seed", &p.value()?.string()?, crate::response::MAX_SEED)?
+            }
             Long("mode") => {
                 let m = p.value()?.string()?;
-                setup.design.mode = Mode::parse(&m)
-                    .ok_or_else(|| Failure::Usage(format!("--mode: expected symmetric, free or uniform, got '{m}'")))?;
+                setup.design.mode = Mode::parse(&m).ok_or_else(|| {
+                    Failure::Usage(format!(
+                        "--mode: expected symmetric, free or uniform, got '{m}'"
+                    ))
+                })?;
             }
             Long("weights") => parse_weights(&p.value()?.string()?, &mut setup)?,
-            Long("particles") => setup.pso.particles = parse_u64("--particles", &p.value()?.string()?, 1000)? as usize,
-            Long("iterations") => setup.pso.max_iterations = parse_u64("--iterations", &p.value()?.string()?, 100_000)? as usize,
+            Long("particles") => {
+                setup.pso.particles =
+                    parse_u64("--particles", &p.value()?.string()?, 1000)? as usize
+            }
+            Long("iterations") => {
+                setup.pso.max_iterations =
+                    parse_u64("--iterations", &p.value()?.string()?, 100_000)? as usize
+            }
             Long("sweep") => setup.study.sweep = true,
-            Long("threads") => threads = parse_u64("--threads", &p.value()?.string()?, 256)?.max(1) as usize,
+            Long("threads") => {
+                threads = parse_u64("--threads", &p.value()?.string()?, 256)?.max(1) as usize
+            }
             Long("json") => json = Some(p.value()?.string()?),
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
@@ -68,8 +85,10 @@ pub fn study(args: &[String]) -> Result<(), Failure> {
     let report = run_native(&setup, threads)?;
     let secs = t.elapsed().as_secs_f64();
     if let Some(path) = json {
-        let text = serde_json::to_string(&report).map_err(|e| Failure::Io(format!("cannot encode the report: {e}")))?;
-        std::fs::write(&path, text).map_err(|e| Failure::Io(format!("cannot write {path}: {e}")))?;
+        let text = serde_json::to_string(&report)
+            .map_err(|e| Failure::Io(format!("cannot encode the report: {e}")))?;
+        std::fs::write(&path, text)
+            .map_err(|e| Failure::Io(format!("cannot write {path}: {e}")))?;
     }
     print!("{}", study_text(&report));
     println!("\nwall time {secs:.2} s on {threads} thread(s)");
@@ -89,13 +108,22 @@ pub fn study_text(r: &StudyReport) -> String {
         r.setup.pso.particles,
         r.setup.pso.max_iterations
     );
-    let w = |v: &[f64; 5]| v.iter().map(|x| format!("{x:.3}")).collect::<Vec<_>>().join(" ");
+    let w = |v: &[f64; 5]| {
+        v.iter()
+            .map(|x| format!("{x:.3}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     let _ = writeln!(
         s,
         "weights: equal {}; expert {}{}",
         w(&r.weights_equal.w),
         w(&r.weights_expert.w),
-        if r.weights_expert.normalised { " (normalised to sum 1)" } else { "" }
+        if r.weights_expert.normalised {
+            " (normalised to sum 1)"
+        } else {
+            ""
+        }
     );
     if let Some(t) = &r.table3 {
         let _ = writeln!(s, "\nTable 3");
@@ -123,16 +151,40 @@ pub fn study_text(r: &StudyReport) -> String {
     if let Some(e0) = &r.e0 {
         let _ = writeln!(s, "\ne0 (single-index optima): {}", w(e0));
     }
-    let _ = writeln!(s, "\n{:<8} {:>7} {:>12} {:>10}  ks per axle (kN/m) | cs per axle (kN s/m)", "run", "iters", "value", "stop");
+    let _ = writeln!(
+        s,
+        "\n{:<8} {:>7} {:>12} {:>10}  ks per axle (kN/m) | cs per axle (kN s/m)",
+        "run", "iters", "value", "stop"
+    );
     let axle_list = |o: &crate::study::Optimum| {
         let groups = r.setup.design.groups(&r.setup.vehicle);
-        let ks: Vec<String> = groups.iter().map(|g| format!("{:.1}", o.ks[g[0]] / 1e3)).collect();
-        let cs: Vec<String> = groups.iter().map(|g| format!("{:.2}", o.cs[g[0]] / 1e3)).collect();
+        let ks: Vec<String> = groups
+            .iter()
+            .map(|g| format!("{:.1}", o.ks[g[0]] / 1e3))
+            .collect();
+        let cs: Vec<String> = groups
+            .iter()
+            .map(|g| format!("{:.2}", o.cs[g[0]] / 1e3))
+            .collect();
         format!("{} | {}", ks.join(" "), cs.join(" "))
     };
-    for o in r.singles.iter().flatten().chain(r.equal.iter()).chain(r.expert.iter()) {
+    for o in r
+        .singles
+        .iter()
+        .flatten()
+        .chain(r.equal.iter())
+        .chain(r.expert.iter())
+    {
         let stop = o.stop_reason.map_or("-".to_string(), |x| format!("{x:?}"));
-        let _ = writeln!(s, "{:<8} {:>7} {:>12.5} {:>10}  {}", o.name, o.iterations, o.value, stop, axle_list(o));
+        let _ = writeln!(
+            s,
+            "{:<8} {:>7} {:>12.5} {:>10}  {}",
+            o.name,
+            o.iterations,
+            o.value,
+            stop,
+            axle_list(o)
+        );
     }
     for rep in &r.repairs {
         let _ = writeln!(
@@ -147,10 +199,18 @@ pub fn study_text(r: &StudyReport) -> String {
         );
     }
     if let Some(ok) = r.check_passed {
-        let _ = writeln!(s, "self-check (every fused PI_j ≥ e0_j): {}", if ok { "passed" } else { "FAILED" });
+        let _ = writeln!(
+            s,
+            "self-check (every fused PI_j ≥ e0_j): {}",
+            if ok { "passed" } else { "FAILED" }
+        );
     }
     if let Some(sweep) = &r.sweep {
-        let _ = writeln!(s, "\nsweep: {} points (road × speed), PI1 baseline / equal / expert (m/s²)", sweep.len());
+        let _ = writeln!(
+            s,
+            "\nsweep: {} points (road × speed), PI1 baseline / equal / expert (m/s²)",
+            sweep.len()
+        );
         for p in sweep {
             let _ = writeln!(
                 s,

@@ -127,6 +127,17 @@ impl Synthesis {
         // Twiddle step for size m is n/m in the size-n table.
         let tw = self.n / m;
         let dest = &mut scratch[..m];
+        if p == 2 {
+            // The common case gets a plain butterfly; w^(k + m/2) = −w^k.
+            for k in 0..q {
+                let a = out[k];
+                let b = out[q + k] * self.twiddle[k * tw];
+                dest[k] = a + b;
+                dest[k + q] = a - b;
+            }
+            out.copy_from_slice(dest);
+            return;
+        }
         for k in 0..q {
             for s in 0..p {
                 let j = k + s * q;

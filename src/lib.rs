@@ -4,6 +4,10 @@
 //!
 //! The physics core is plain Rust with no web dependency; `web` holds the thin wasm bindings.
 
+// Numeric kernels walk several arrays with one index (matrix rows, wheels, harmonics);
+// rewriting them as zipped iterators hides the indexing the equations are written in.
+#![allow(clippy::needless_range_loop)]
+
 pub mod error;
 pub mod fft;
 pub mod indexes;

@@ -1,10 +1,10 @@
 //! `trackride`: the command-line face of the core. `simulate` rates one allocation, `study`
 //! runs the paper's whole method, `bench` measures the evaluators.
 
-use std::process::ExitCode;
-use trackride::cli;
-
-fn main() -> ExitCode {
+#[cfg(not(target_arch = "wasm32"))]
+fn main() -> std::process::ExitCode {
+    use std::process::ExitCode;
+    use trackride::cli;
     let args: Vec<String> = std::env::args().skip(1).collect();
     match cli::run(&args) {
         Ok(()) => ExitCode::SUCCESS,
@@ -18,3 +18,7 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// The CLI is native only; the wasm build of this crate is the library the page loads.
+#[cfg(target_arch = "wasm32")]
+fn main() {}

@@ -41,7 +41,10 @@ pub fn normalise(field: &str, w: &[f64; 5]) -> Result<WeightVector, InputError> 
     }
     let sum: f64 = w.iter().sum();
     if sum <= 0.0 {
-        return Err(InputError::new(field, "the weights are all zero: at least one must be positive"));
+        return Err(InputError::new(
+            field,
+            "the weights are all zero: at least one must be positive",
+        ));
     }
     let normalised = (sum - 1.0).abs() > 1e-9;
     Ok(WeightVector {
@@ -189,22 +192,49 @@ impl Default for Design {
 impl Design {
     pub fn validate(&self, vehicle: &Vehicle) -> Result<(), InputError> {
         for (name, b, hi, unit) in [
-            ("design.ks_bounds_n_per_m", self.ks_bounds_n_per_m, 1e8, "N/m"),
-            ("design.cs_bounds_ns_per_m", self.cs_bounds_ns_per_m, 1e7, "N s/m"),
+            (
+                "design.ks_bounds_n_per_m",
+                self.ks_bounds_n_per_m,
+                1e8,
+                "N/m",
+            ),
+            (
+                "design.cs_bounds_ns_per_m",
+                self.cs_bounds_ns_per_m,
+                1e7,
+                "N s/m",
+            ),
         ] {
             check_positive(&format!("{name}[1]"), b[0], hi, unit)?;
             check_positive(&format!("{name}[2]"), b[1], hi, unit)?;
             if b[0] >= b[1] {
                 return Err(InputError::new(
                     name,
-                    format!("the minimum ({}) must be below the maximum ({})", b[0], b[1]),
+                    format!(
+                        "the minimum ({}) must be below the maximum ({})",
+                        b[0], b[1]
+                    ),
                 ));
             }
         }
-        check_positive("design.baseline_ks_n_per_m", self.baseline_ks_n_per_m, 1e8, "N/m")?;
-        check_positive("design.baseline_cs_ns_per_m", self.baseline_cs_ns_per_m, 1e7, "N s/m")?;
+        check_positive(
+            "design.baseline_ks_n_per_m",
+            self.baseline_ks_n_per_m,
+            1e8,
+            "N/m",
+        )?;
+        check_positive(
+            "design.baseline_cs_ns_per_m",
+            self.baseline_cs_ns_per_m,
+            1e7,
+            "N s/m",
+        )?;
         if self.mode == Mode::Symmetric {
-            let left = vehicle.wheels.iter().filter(|w| w.side() == Side::Left).count();
+            let left = vehicle
+                .wheels
+                .iter()
+                .filter(|w| w.side() == Side::Left)
+                .count();
             if 2 * left != vehicle.wheel_count() {
                 return Err(InputError::new(
                     "design.mode",
@@ -224,7 +254,8 @@ impl Design {
             Mode::Uniform => vec![(0..n).collect()],
             Mode::Symmetric => {
                 let side = |s: Side| {
-                    let mut v: Vec<usize> = (0..n).filter(|&i| vehicle.wheels[i].side() == s).collect();
+                    let mut v: Vec<usize> =
+                        (0..n).filter(|&i| vehicle.wheels[i].side() == s).collect();
                     v.sort_by(|&a, &b| vehicle.wheels[b].lz_m.total_cmp(&vehicle.wheels[a].lz_m));
                     v
                 };
@@ -261,7 +292,11 @@ impl Design {
     }
 
     pub fn baseline(&self, vehicle: &Vehicle) -> Allocation {
-        Allocation::uniform(vehicle.wheel_count(), self.baseline_ks_n_per_m, self.baseline_cs_ns_per_m)
+        Allocation::uniform(
+            vehicle.wheel_count(),
+            self.baseline_ks_n_per_m,
+            self.baseline_cs_ns_per_m,
+        )
     }
 
     /// The position of an allocation (the first wheel of each group speaks for the group).

@@ -69,7 +69,10 @@ impl Setup {
         if self.version != SETUP_VERSION {
             return Err(InputError::new(
                 "version",
-                format!("this build reads setup version {SETUP_VERSION}, got {}", self.version),
+                format!(
+                    "this build reads setup version {SETUP_VERSION}, got {}",
+                    self.version
+                ),
             ));
         }
         self.vehicle.validate()?;
@@ -90,13 +93,17 @@ impl Setup {
         for (i, &v) in speeds.iter().enumerate() {
             let mut c = self.conditions.clone();
             c.speed_kmh = v;
-            c.validate(&self.vehicle)
-                .map_err(|e| InputError::new(format!("study.sweep_speeds_kmh[{}]", i + 1), e.message))?;
+            c.validate(&self.vehicle).map_err(|e| {
+                InputError::new(format!("study.sweep_speeds_kmh[{}]", i + 1), e.message)
+            })?;
         }
         if !(10..=20_000).contains(&self.study.history_points) {
             return Err(InputError::new(
                 "study.history_points",
-                format!("must be a whole number from 10 to 20000, got {}", self.study.history_points),
+                format!(
+                    "must be a whole number from 10 to 20000, got {}",
+                    self.study.history_points
+                ),
             ));
         }
         Ok(())

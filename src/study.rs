@@ -41,8 +41,13 @@ pub struct Job {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Task {
-    Indexes { allocations: Vec<Allocation> },
-    Responses { allocation: Allocation, keep_every: usize },
+    Indexes {
+        allocations: Vec<Allocation>,
+    },
+    Responses {
+        allocation: Allocation,
+        keep_every: usize,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -86,18 +91,35 @@ impl JobRunner {
 
     pub fn run(&mut self, setup: &Setup, job: &Job) -> Result<JobOutput, InputError> {
         let fresh = match &self.cache {
-            Some(ev) => ev.conditions != job.conditions || ev.vehicle != setup.vehicle || ev.constraints != setup.constraints,
+            Some(ev) => {
+                ev.conditions != job.conditions
+                    || ev.vehicle != setup.vehicle
+                    || ev.constraints != setup.constraints
+            }
             None => true,
         };
         if fresh {
-            self.cache = Some(Evaluator::new(&setup.vehicle, &job.conditions, &setup.constraints)?);
+            self.cache = Some(Evaluator::new(
+                &setup.vehicle,
+                &job.conditions,
+                &setup.constraints,
+            )?);
         }
-        let ev = self.cache.as_ref().ok_or_else(|| InputError::new("job", "no evaluator"))?;
+        let ev = self
+            .cache
+            .as_ref()
+            .ok_or_else(|| InputError::new("job", "no evaluator"))?;
         match &job.task {
             Task::Indexes { allocations } => Ok(JobOutput::Indexes {
-                indexes: allocations.iter().map(|a| ev.evaluate(a)).collect::<Result<_, _>>()?,
+                indexes: allocations
+                    .iter()
+                    .map(|a| ev.evaluate(a))
+                    .collect::<Result<_, _>>()?,
             }),
-            Task::Responses { allocation, keep_every } => {
+            Task::Responses {
+                allocation,
+                keep_every,
+            } => {
                 let (indexes, r) = ev.simulate(allocation, (*keep_every).max(1))?;
                 let (freq, psd) = ev.plan().acc1_psd(&setup.vehicle, allocation);
                 let peak = (0..psd.len())
@@ -429,7 +451,13 @@ impl StudyDriver {
         self.jobs.clear();
     }
 
-    fn start_run(&mut self, r: usize, goal: Goal, start: &[Vec<f64>], round: u64) -> Result<(), InputError> {
+    fn start_run(
+        &mut self,
+        r: usize,
+        goal: Goal,
+        start: &[Vec<f64>],
+        round: u64,
+    ) -> Result<(), InputError> {
         let bounds = self.setup.design.bounds(&self.setup.vehicle);
         let seed = run_seed(self.setup.conditions.seed, r, round);
         let swarm = Swarm::with_seeds(self.setup.pso.clone(), bounds, seed, start)?;
@@ -498,13 +526,21 @@ impl StudyDriver {
 
     fn optimum_alloc(&self, r: usize) -> Option<Allocation> {
         let (c, _) = self.runs[r].best.as_ref()?;
-        Some(self.setup.design.allocation(&self.setup.vehicle, &c.position))
+        Some(
+            self.setup
+                .design
+                .allocation(&self.setup.vehicle, &c.position),
+        )
     }
 
     fn finish_jobs(&mut self) -> Vec<Job> {
         let mut out = Vec::new();
         let base = self.setup.design.baseline(&self.setup.vehicle);
-        let allocs = [Some(base), self.optimum_alloc(EQUAL), self.optimum_alloc(EXPERT)];
+        let allocs = [
+            Some(base),
+            self.optimum_alloc(EQUAL),
+            self.optimum_alloc(EXPERT),
+        ];
         let w = crate::response::Window::new(&self.setup.conditions, &self.setup.vehicle);
         let samples = w.periods * w.time_samples_per_period;
         let keep_every = samples.div_ceil(self.setup.study.history_points).max(1);
@@ -546,11 +582,16 @@ impl StudyDriver {
     /// Hands back a job's output. Unknown or stale ids (after a cancel, or a retried job
     /// that finished twice) are ignored.
     pub fn complete(&mut self, id: u64, output: JobOutput) -> Result<(), InputError> {
-        let Some(target) = self.jobs.remove(&id) else { return Ok(()) };
+        let Some(target) = self.jobs.remove(&id) else {
+            return Ok(());
+        };
         match (target, output) {
             (Target::Particles { run, start }, JobOutput::Indexes { indexes }) => {
                 let r = &mut self.runs[run];
-                let goal = r.goal.clone().ok_or_else(|| InputError::new("job", "run has no goal"))?;
+                let goal = r
+                    .goal
+                    .clone()
+                    .ok_or_else(|| InputError::new("job", "run has no goal"))?;
                 if start + indexes.len() > r.results.len() {
                     return Err(InputError::new("job", "more results than particles"));
                 }
@@ -576,7 +617,11 @@ impl StudyDriver {
                     baseline: indexes[0].pi,
                     equal: indexes[1].pi,
                     expert: indexes[2].pi,
-                    violation: [indexes[0].violation, indexes[1].violation, indexes[2].violation],
+                    violation: [
+                        indexes[0].violation,
+                        indexes[1].violation,
+                        indexes[2].violation,
+                    ],
                 });
             }
             _ => return Err(InputError::new("job", "output does not match the job")),
@@ -588,10 +633,14 @@ impl StudyDriver {
         let run = &mut self.runs[r];
         let results = std::mem::take(&mut run.results);
         let mut pairs = Vec::with_capacity(results.len());
-        let swarm = run.swarm.as_mut().ok_or_else(|| InputError::new("job", "run has no swarm"))?;
+        let swarm = run
+            .swarm
+            .as_mut()
+            .ok_or_else(|| InputError::new("job", "run has no swarm"))?;
         let positions = swarm.ask().to_vec();
         for (k, res) in results.into_iter().enumerate() {
-            let (value, violation, ix) = res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
+            let (value, violation, ix) =
+                res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
             pairs.push((value, violation));
             let cand = Candidate {
                 position: positions[k].clone(),
@@ -625,7 +674,12 @@ impl StudyDriver {
     fn advance(&mut self) -> Result<(), InputError> {
         match self.phase {
             Phase::Singles if self.all_done(&[0, 1, 2, 3, 4]) => {
-                let e0: [f64; 5] = std::array::from_fn(|j| self.runs[j].best.as_ref().map_or(f64::NAN, |(c, _)| c.value));
+                let e0: [f64; 5] = std::array::from_fn(|j| {
+                    self.runs[j]
+                        .best
+                        .as_ref()
+                        .map_or(f64::NAN, |(c, _)| c.value)
+                });
                 self.e0 = Some(e0);
                 self.start_fused(0)?;
                 self.phase = Phase::Fused;
@@ -638,8 +692,16 @@ impl StudyDriver {
                 } else {
                     for (j, from) in &repairs {
                         let start = vec![
-                            self.runs[*from].best.as_ref().map(|(c, _)| c.position.clone()).unwrap_or_default(),
-                            self.runs[*j].best.as_ref().map(|(c, _)| c.position.clone()).unwrap_or_default(),
+                            self.runs[*from]
+                                .best
+                                .as_ref()
+                                .map(|(c, _)| c.position.clone())
+                                .unwrap_or_default(),
+                            self.runs[*j]
+                                .best
+                                .as_ref()
+                                .map(|(c, _)| c.position.clone())
+                                .unwrap_or_default(),
                         ];
                         let e0 = self.e0.unwrap_or([f64::NAN; 5]);
                         self.repairs.push(Repair {
@@ -658,7 +720,10 @@ impl StudyDriver {
                 let mut e0 = self.e0.unwrap_or([f64::NAN; 5]);
                 for rep in &mut self.repairs {
                     let j = rep.index - 1;
-                    let v = self.runs[j].best.as_ref().map_or(f64::NAN, |(c, _)| c.value);
+                    let v = self.runs[j]
+                        .best
+                        .as_ref()
+                        .map_or(f64::NAN, |(c, _)| c.value);
                     e0[j] = v;
                     rep.e0_after = Some(v);
                 }
@@ -680,7 +745,8 @@ impl StudyDriver {
             self.baseline.u_expert = Some(fused(&self.weights[1].w, &e0, &self.baseline.pi));
         }
         // A finish stage with nothing to do (no sweep, nothing to simulate) ends at once.
-        if self.phase == Phase::Finish && !self.finish_issued && self.optimum_alloc(EQUAL).is_none() {
+        if self.phase == Phase::Finish && !self.finish_issued && self.optimum_alloc(EQUAL).is_none()
+        {
             self.phase = Phase::Done;
         }
         Ok(())
@@ -694,7 +760,8 @@ impl StudyDriver {
             let mut best: Option<(f64, usize)> = None;
             for f in [EQUAL, EXPERT] {
                 if let Some((c, ix)) = &self.runs[f].best {
-                    if c.is_feasible() && ix.pi[j] < e0[j] && best.is_none_or(|(v, _)| ix.pi[j] < v) {
+                    if c.is_feasible() && ix.pi[j] < e0[j] && best.is_none_or(|(v, _)| ix.pi[j] < v)
+                    {
                         best = Some((ix.pi[j], f));
                     }
                 }
@@ -751,7 +818,8 @@ impl StudyDriver {
             evaluations: runs.iter().map(|p| p.evaluations).sum(),
             evaluations_left_at_most: left,
             runs,
-            finish_done: self.responses.iter().flatten().count() + self.sweep.iter().flatten().count(),
+            finish_done: self.responses.iter().flatten().count()
+                + self.sweep.iter().flatten().count(),
             finish_total: 3 + self.sweep_plan.len(),
         }
     }
@@ -759,7 +827,10 @@ impl StudyDriver {
     fn optimum(&self, r: usize) -> Option<Optimum> {
         let run = &self.runs[r];
         let (c, ix) = run.best.as_ref()?;
-        let a = self.setup.design.allocation(&self.setup.vehicle, &c.position);
+        let a = self
+            .setup
+            .design
+            .allocation(&self.setup.vehicle, &c.position);
         let swarm = run.swarm.as_ref()?;
         let mut history = run.history_before.clone();
         history.extend_from_slice(swarm.history());
@@ -797,8 +868,10 @@ impl StudyDriver {
             })
         };
         let base_alloc = self.setup.design.baseline(&self.setup.vehicle);
-        let singles_final = matches!(self.phase, Phase::Fused | Phase::Refused | Phase::Finish | Phase::Done)
-            || (self.phase == Phase::Cancelled && self.e0.is_some());
+        let singles_final = matches!(
+            self.phase,
+            Phase::Fused | Phase::Refused | Phase::Finish | Phase::Done
+        ) || (self.phase == Phase::Cancelled && self.e0.is_some());
         StudyReport {
             setup: self.setup.clone(),
             complete: self.phase == Phase::Done,
@@ -806,10 +879,16 @@ impl StudyDriver {
             baseline: self.baseline.clone(),
             e0: self.e0,
             singles: (0..5)
-                .map(|j| (singles_final || self.runs[j].state == RunState::Done).then(|| self.optimum(j)).flatten())
+                .map(|j| {
+                    (singles_final || self.runs[j].state == RunState::Done)
+                        .then(|| self.optimum(j))
+                        .flatten()
+                })
                 .collect(),
             modes: ModalSet {
-                baseline: Model::new(&self.setup.vehicle, &base_alloc).map(|m| m.modes()).unwrap_or_default(),
+                baseline: Model::new(&self.setup.vehicle, &base_alloc)
+                    .map(|m| m.modes())
+                    .unwrap_or_default(),
                 equal: modes_of(&equal),
                 expert: modes_of(&expert),
             },
@@ -825,9 +904,34 @@ impl StudyDriver {
                 equal: self.responses[1].clone(),
                 expert: self.responses[2].clone(),
             },
-            sweep: self.setup.study.sweep.then(|| self.sweep.iter().flatten().cloned().collect()),
+            sweep: self
+                .setup
+                .study
+                .sweep
+                .then(|| self.sweep.iter().flatten().cloned().collect()),
         }
     }
+}
+
+/// Runs a whole study on this thread: the reference loop, and what the wasm test suite runs.
+pub fn run_serial(setup: &Setup) -> Result<StudyReport, InputError> {
+    let mut driver = StudyDriver::new(setup)?;
+    let mut runner = JobRunner::new();
+    let chunk = setup.pso.particles.max(1);
+    while !driver.is_finished() {
+        let jobs = driver.next_jobs(chunk);
+        if jobs.is_empty() {
+            return Err(InputError::new(
+                "study",
+                "the study stalled with no work to do",
+            ));
+        }
+        for job in jobs {
+            let out = runner.run(setup, &job)?;
+            driver.complete(job.id, out)?;
+        }
+    }
+    Ok(driver.report())
 }
 
 /// Runs a whole study natively on `threads` threads (1 = on this thread). The report is the
@@ -837,35 +941,36 @@ pub fn run_native(setup: &Setup, threads: usize) -> Result<StudyReport, InputErr
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
     let threads = threads.max(1);
+    if threads == 1 {
+        return run_serial(setup);
+    }
     let mut driver = StudyDriver::new(setup)?;
     let mut runners: Vec<JobRunner> = (0..threads).map(|_| JobRunner::new()).collect();
     let chunk = setup.pso.particles.div_ceil(2 * threads).max(1);
     while !driver.is_finished() {
         let jobs = driver.next_jobs(chunk);
         if jobs.is_empty() {
-            return Err(InputError::new("study", "the study stalled with no work to do"));
+            return Err(InputError::new(
+                "study",
+                "the study stalled with no work to do",
+            ));
         }
-        let outputs: Vec<Mutex<Option<Result<JobOutput, InputError>>>> = jobs.iter().map(|_| Mutex::new(None)).collect();
-        if threads == 1 {
-            for (job, slot) in jobs.iter().zip(&outputs) {
-                *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(runners[0].run(setup, job));
+        let outputs: Vec<Mutex<Option<Result<JobOutput, InputError>>>> =
+            jobs.iter().map(|_| Mutex::new(None)).collect();
+        let next = AtomicUsize::new(0);
+        std::thread::scope(|s| {
+            for runner in runners.iter_mut() {
+                let (jobs, outputs, next) = (&jobs, &outputs, &next);
+                s.spawn(move || loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= jobs.len() {
+                        break;
+                    }
+                    let out = runner.run(setup, &jobs[k]);
+                    *outputs[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
+                });
             }
-        } else {
-            let next = AtomicUsize::new(0);
-            std::thread::scope(|s| {
-                for runner in runners.iter_mut() {
-                    let (jobs, outputs, next) = (&jobs, &outputs, &next);
-                    s.spawn(move || loop {
-                        let k = next.fetch_add(1, Ordering::Relaxed);
-                        if k >= jobs.len() {
-                            break;
-                        }
-                        let out = runner.run(setup, &jobs[k]);
-                        *outputs[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
-                    });
-                }
-            });
-        }
+        });
         for (job, slot) in jobs.iter().zip(outputs) {
             let out = slot
                 .into_inner()

@@ -15,7 +15,9 @@ use wasm_bindgen::prelude::*;
 fn to_js<T: Serialize>(value: &T) -> Result<JsValue, JsValue> {
     // Plain objects, not JS Maps, so the page can read fields directly and JSON.stringify works.
     let ser = serde_wasm_bindgen::Serializer::new().serialize_maps_as_objects(true);
-    value.serialize(&ser).map_err(|e| err("internal", &e.to_string()))
+    value
+        .serialize(&ser)
+        .map_err(|e| err("internal", &e.to_string()))
 }
 
 fn err(field: &str, message: &str) -> JsValue {
@@ -24,7 +26,8 @@ fn err(field: &str, message: &str) -> JsValue {
 
 fn input_error(e: &InputError) -> JsValue {
     let ser = serde_wasm_bindgen::Serializer::new().serialize_maps_as_objects(true);
-    e.serialize(&ser).unwrap_or_else(|_| JsValue::from_str(&e.to_string()))
+    e.serialize(&ser)
+        .unwrap_or_else(|_| JsValue::from_str(&e.to_string()))
 }
 
 fn from_js<T: serde::de::DeserializeOwned>(value: JsValue, what: &str) -> Result<T, JsValue> {
@@ -91,7 +94,11 @@ pub fn setup_info(setup: JsValue) -> Result<JsValue, JsValue> {
         expert_mean: s.weights.expert_mean().map_err(|e| input_error(&e))?,
         expert_weights: s.weights.expert().map_err(|e| input_error(&e))?,
         evaluations_at_most: 7 * s.pso.particles * s.pso.max_iterations,
-        sweep_points: if s.study.sweep { 4 * s.study.sweep_speeds_kmh.len() } else { 0 },
+        sweep_points: if s.study.sweep {
+            4 * s.study.sweep_speeds_kmh.len()
+        } else {
+            0
+        },
         static_load_baseline: loads,
     })
 }
@@ -109,9 +116,15 @@ pub fn simulate(setup: JsValue, allocation: JsValue, method: &str) -> Result<JsV
     let method = match method {
         "steady" => Method::Steady,
         "time" => Method::Time,
-        other => return Err(err("method", &format!("expected steady or time, got '{other}'"))),
+        other => {
+            return Err(err(
+                "method",
+                &format!("expected steady or time, got '{other}'"),
+            ))
+        }
     };
-    let ev = Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).map_err(|e| input_error(&e))?;
+    let ev =
+        Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).map_err(|e| input_error(&e))?;
     to_js(&ev.report(&alloc, method).map_err(|e| input_error(&e))?)
 }
 
@@ -138,7 +151,9 @@ impl Study {
 
     pub fn complete(&mut self, id: f64, output: JsValue) -> Result<(), JsValue> {
         let output: JobOutput = from_js(output, "output")?;
-        self.driver.complete(id as u64, output).map_err(|e| input_error(&e))
+        self.driver
+            .complete(id as u64, output)
+            .map_err(|e| input_error(&e))
     }
 
     pub fn cancel(&mut self) {
@@ -187,7 +202,10 @@ impl Runner {
     }
 
     pub fn run(&mut self, job: JsValue) -> Result<JsValue, JsValue> {
-        let setup = self.setup.as_ref().ok_or_else(|| err("setup", "call set_setup first"))?;
+        let setup = self
+            .setup
+            .as_ref()
+            .ok_or_else(|| err("setup", "call set_setup first"))?;
         let job: Job = from_js(job, "job")?;
         to_js(&self.runner.run(setup, &job).map_err(|e| input_error(&e))?)
     }

@@ -160,7 +160,7 @@ case! {
         let (mb, mt, kt) = (v.body_mass_kg / 4.0, 300.0, 5.0e6);
         for &w in &[1.0, 9.0, 40.0, 130.0] {
             let q = Complex64::new(0.02, 0.0);
-            let (body, xt) = response_at(&v, &a, w, &vec![q; 4]);
+            let (body, xt) = response_at(&v, &a, w, &[q; 4]);
             // 2-DOF quarter car: [−ω²mb + s, −s; −s, −ω²mt + s + kt] [x; xt] = [0; kt q].
             let s = Complex64::new(ks, w * cs);
             let a11 = Complex64::new(-w * w * mb, 0.0) + s;
@@ -347,5 +347,72 @@ case! {
         assert_eq!(refused(&ok, &no_band).field, "road.n_hi_cycles_per_m");
         let _ = SteadyPlan::new(&Conditions::default(), &ok).unwrap();
         let _ = time::simulate(&ok, &Allocation::baseline(&ok), &bad_speed, None, 0).unwrap_err();
+    }
+}
+
+/// FNV-1a 64 over bytes: a digest both suites compute the same way.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Every number a fixed setup and seed produce, as exact decimal text: the road, both
+/// evaluators, the modes and a small study.
+fn fixed_case_numbers() -> String {
+    use trackride::setup::Setup;
+    let v = Vehicle::default();
+    let a = varied_allocation(&v);
+    let c = conditions(
+        Spectrum::Gjb {
+            road: GjbRoad::Rough,
+        },
+        45.0,
+    );
+    let road = Road::new(&c.road, v.rut_distance_m, c.seed);
+    let ev = Evaluator::new(
+        &v,
+        &c,
+        &Constraints {
+            front_wheel_rule: true,
+            travel_limit_m: Some(0.05),
+        },
+    )
+    .unwrap();
+    let steady = ev.evaluate(&a).unwrap();
+    let (timed, _) = ev.simulate(&a, 0).unwrap();
+    let modes = Model::new(&v, &a).unwrap().modes();
+    let mut setup = Setup::default();
+    setup.pso.particles = 6;
+    setup.pso.max_iterations = 5;
+    setup.study.sweep = true;
+    setup.study.sweep_speeds_kmh = vec![30.0];
+    setup.study.history_points = 50;
+    let report = trackride::study::run_serial(&setup).unwrap();
+    serde_json::to_string(&(
+        &road.phase_right_rad,
+        &road.amplitude_m,
+        steady,
+        timed,
+        modes,
+        report,
+    ))
+    .unwrap()
+}
+
+case! {
+    /// Native and wasm must give the same bits. Both suites compare against the digest
+    /// committed in tests/golden/core-digest.txt; `TRACKRIDE_BLESS=1 cargo test --test core`
+    /// rewrites it natively after a deliberate change to the physics.
+    fn a_fixed_setup_and_seed_give_the_committed_digest_on_every_platform() {
+        let digest = format!("{:016x}", fnv1a(fixed_case_numbers().as_bytes()));
+        let golden = include_str!("golden/core-digest.txt").trim();
+        #[cfg(not(target_arch = "wasm32"))]
+        if std::env::var("TRACKRIDE_BLESS").is_ok_and(|v| v == "1") {
+            let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/core-digest.txt");
+            std::fs::write(path, format!("{digest}\n")).unwrap();
+            return;
+        }
+        assert_eq!(digest, golden, "this platform's numbers differ from the committed native digest");
     }
 }

@@ -94,13 +94,17 @@ pub fn simulate(
 
 struct Discrete {
     ns: usize,
-    /// `[Φ | G]`, column-major with `rows_x` rows (ns padded to a multiple of 4): one sweep
+    /// `[Φ | G]`, column-major with `rows_x` rows (ns padded to a multiple of BLOCK): one sweep
     /// over the stacked vector `[ξ; q]` advances the state.
     step: Vec<f64>,
     rows_x: usize,
-    /// `[Cy | Dy]`, column-major with `rows_y` rows (outputs padded to a multiple of 4).
+    /// `[Cy | Dy]`, column-major with `rows_y` rows (outputs padded to a multiple of BLOCK).
     out: Vec<f64>,
     rows_y: usize,
+    /// The displacement rows of Γb, column-major with `rows_u` rows: `u = ξ_u + Γb_u q`.
+    gb_u: Vec<f64>,
+    rows_u: usize,
+    levers: Vec<[f64; 3]>,
     /// Output FD1's direct dependence on q̇_1 (−ct_1).
     fd1_qdot: f64,
 }
@@ -186,35 +190,70 @@ fn discretise(model: &Model, dt: f64) -> Discrete {
     cy[(FD1, 3)] = kt[0];
     cy[(FD1, d + 3)] = ct[0];
     dy[(FD1, 0)] = -kt[0] + ct[0] * minv[3] * ct[0];
-    for i in 0..n {
-        let li = model.lever(i);
-        cy[(DISP0 + i, 3 + i)] = 1.0;
-        for r in 0..3 {
-            cy[(DISP0 + i, r)] -= li[r];
-        }
-    }
-    // With x = ξ + Γb q, outputs see ξ through Cy and q through Cy Γb + Dy.
+    // With x = ξ + Γb q, outputs see ξ through Cy and q through Cy Γb + Dy. The wheel
+    // displacements are cheaper from the displacements u = ξ_u + Γb_u q themselves.
     let dy = linalg::mul(&cy, &gb) + dy;
-    let rows_x = ns.next_multiple_of(4);
-    let rows_y = no.next_multiple_of(4);
+    let rows_x = ns.next_multiple_of(BLOCK);
+    let rows_y = DISP0.next_multiple_of(BLOCK);
+    let rows_u = d.next_multiple_of(BLOCK);
     Discrete {
         ns,
         step: stack(&phi, &g, rows_x),
         rows_x,
-        out: stack(&cy, &dy, rows_y),
+        out: stack(
+            &cy.rows(0, DISP0).into_owned(),
+            &dy.rows(0, DISP0).into_owned(),
+            rows_y,
+        ),
         rows_y,
+        gb_u: stack(&gb.rows(0, d).into_owned(), &DMatrix::zeros(d, 0), rows_u),
+        rows_u,
+        levers: (0..n).map(|i| model.lever(i)).collect(),
         fd1_qdot: -ct[0],
     }
 }
 
-/// `y += A x` for column-major A: column sweeps keep each element's summation order fixed
-/// (bit-reproducible) while letting the compiler vectorise across rows.
+/// Rows per register block of the matrix-vector kernel; matrices are padded to a multiple.
+const BLOCK: usize = 8;
+
+/// `y += A x` for column-major A with `rows` a multiple of [`BLOCK`]. Each block of rows
+/// accumulates in registers over all columns, so the kernel is not bound by store-to-load
+/// latency; each element still sums its column terms in column order, which keeps the bits
+/// the same on every platform.
+#[inline(always)]
+fn gemv_body(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    for b in (0..rows).step_by(BLOCK) {
+        let mut acc = [0.0f64; BLOCK];
+        acc.copy_from_slice(&y[b..b + BLOCK]);
+        for (c, &xc) in x.iter().enumerate() {
+            let col = &a[c * rows + b..c * rows + b + BLOCK];
+            for r in 0..BLOCK {
+                acc[r] += col[r] * xc;
+            }
+        }
+        y[b..b + BLOCK].copy_from_slice(&acc);
+    }
+}
+
+/// The same loop compiled for AVX2: four lanes instead of two. Each element still sees the
+/// same multiplies and adds in the same order (Rust never fuses them into FMAs), so the bits
+/// match the portable path and the wasm build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gemv_avx2(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
+    gemv_body(a, rows, x, y)
+}
+
 fn gemv_acc(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
-    for (col, &xc) in a.chunks_exact(rows).zip(x) {
-        for (yr, &ar) in y.iter_mut().zip(col) {
-            *yr += ar * xc;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { gemv_avx2(a, rows, x, y) };
+            return;
         }
     }
+    gemv_body(a, rows, x, y)
 }
 
 /// Road samples of every wheel on the step grid, and q̇ of wheel 1 when tyre damping needs it.
@@ -271,7 +310,10 @@ impl RoadSamples {
     /// Fills `q` with every wheel's input at step j; returns q̇_1.
     fn at(&self, j: usize, q: &mut [f64]) -> f64 {
         let phase = 2.0 * PI * self.ratio * (j as f64 / self.samples as f64);
-        let c = Complex64::new(libm::cos(phase), libm::sin(phase));
+        let c = {
+            let (s, c) = libm::sincos(phase);
+            Complex64::new(c, s)
+        };
         let idx = j % self.samples;
         let t = j as f64 * self.dt;
         for (i, qi) in q.iter_mut().enumerate() {
@@ -311,7 +353,9 @@ fn run(
     // z = [ξ; q]: the state, then this step's road input.
     let mut z = vec![0.0; ns + n];
     let mut next = vec![0.0; sys.rows_x];
-    let mut y = vec![0.0; sys.rows_y];
+    let mut y = vec![0.0; sys.rows_y.max(DISP0 + n)];
+    let mut u = vec![0.0; sys.rows_u];
+    let d = model.dof();
     let mut sumsq = [0.0f64; DISP0];
     let mut disp_max = vec![0.0f64; n];
     let mut hist = Histories {
@@ -326,6 +370,11 @@ fn run(
             y.iter_mut().for_each(|v| *v = 0.0);
             gemv_acc(&sys.out, sys.rows_y, &z, &mut y);
             y[FD1] += sys.fd1_qdot * qdot1;
+            u[..d].copy_from_slice(&z[..d]);
+            gemv_acc(&sys.gb_u, sys.rows_u, &z[ns..], &mut u);
+            for (i, l) in sys.levers.iter().enumerate() {
+                y[DISP0 + i] = u[3 + i] - (u[0] + l[1] * u[1] + l[2] * u[2]);
+            }
             for (s, v) in sumsq.iter_mut().zip(&y) {
                 *s += v * v;
             }
