@@ -1,0 +1,173 @@
+//! The optimiser and the study on the paper's case, at a small budget. Runs in both suites.
+
+#[cfg(target_arch = "wasm32")]
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+
+use trackride::objective::{fused, normalise, Design, Mode, Weights, PAPER_EXPERTS};
+use trackride::response::Evaluator;
+use trackride::setup::Setup;
+use trackride::study::{run_serial, StudyReport, Table3};
+use trackride::vehicle::Vehicle;
+
+macro_rules! case {
+    ($(#[$m:meta])* fn $name:ident() $body:block) => {
+        $(#[$m])*
+        #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+        #[cfg_attr(not(target_arch = "wasm32"), test)]
+        fn $name() $body
+    };
+}
+
+fn small_study(mode: Mode, seed: u64) -> StudyReport {
+    let mut s = Setup::default();
+    s.pso.particles = 12;
+    s.pso.max_iterations = 25;
+    s.design.mode = mode;
+    s.conditions.seed = seed;
+    run_serial(&s).unwrap()
+}
+
+case! {
+    fn fused_optima_beat_the_baseline_and_respect_every_single_index_optimum() {
+        for (mode, seed) in [(Mode::Symmetric, 1), (Mode::Free, 2), (Mode::Uniform, 3)] {
+            let r = small_study(mode, seed);
+            assert!(r.complete && !r.cancelled);
+            let e0 = r.e0.unwrap();
+            for o in [r.equal.as_ref().unwrap(), r.expert.as_ref().unwrap()] {
+                assert!(o.violation <= 0.0, "{mode:?} {}: infeasible optimum", o.name);
+                let base_u = if o.name == "equal" { r.baseline.u_equal } else { r.baseline.u_expert };
+                assert!(o.u.unwrap() < base_u.unwrap(), "{mode:?} {}: U {} not below the baseline's {:?}", o.name, o.u.unwrap(), base_u);
+                for j in 0..5 {
+                    assert!(o.pi[j] >= e0[j], "{mode:?} {} PI{} = {} below e0 = {}", o.name, j + 1, o.pi[j], e0[j]);
+                }
+                // U recomputed from the reported indexes: the objective really is Eq. 20.
+                let w = if o.name == "equal" { r.weights_equal.w } else { r.weights_expert.w };
+                assert_eq!(o.u.unwrap(), fused(&w, &e0, &o.pi));
+            }
+            assert_eq!(r.check_passed, Some(true));
+            for rep in &r.repairs {
+                assert!(rep.e0_after.unwrap() <= rep.beaten_by, "a repair must reach the better point");
+            }
+            for (j, s) in r.singles.iter().enumerate() {
+                let s = s.as_ref().unwrap();
+                assert_eq!(s.value, e0[j]);
+                assert_eq!(s.pi[j], e0[j]);
+                assert!(s.violation <= 0.0);
+                assert!(s.history.windows(2).all(|h| h[1] <= h[0]), "a best-so-far curve never rises");
+            }
+        }
+    }
+}
+
+case! {
+    fn optima_are_reproduced_by_an_independent_evaluation() {
+        let r = small_study(Mode::Symmetric, 5);
+        let s = &r.setup;
+        let ev = Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).unwrap();
+        for o in [r.equal.as_ref().unwrap(), r.expert.as_ref().unwrap()] {
+            let a = trackride::vehicle::Allocation { ks_n_per_m: o.ks.clone(), cs_ns_per_m: o.cs.clone() };
+            assert_eq!(ev.evaluate(&a).unwrap().pi, o.pi);
+            // Symmetric: left and right wheels of an axle carry the same ks and cs.
+            for i in 0..6 {
+                assert_eq!(o.ks[i], o.ks[i + 6]);
+                assert_eq!(o.cs[i], o.cs[i + 6]);
+            }
+            for i in 0..12 {
+                assert!((8.16e4..=3.39e5).contains(&o.ks[i]) && (4.08e3..=1.65e5).contains(&o.cs[i]));
+            }
+        }
+    }
+}
+
+case! {
+    fn table3_differences_and_ratios_follow_from_its_values() {
+        let r = small_study(Mode::Symmetric, 1);
+        let t = r.table3.unwrap();
+        for j in 0..5 {
+            assert_eq!(t.initial[j], r.baseline.pi[j]);
+            assert_eq!(t.equal[j], r.equal.as_ref().unwrap().pi[j]);
+            assert_eq!(t.expert[j], r.expert.as_ref().unwrap().pi[j]);
+            assert!((t.equal_difference[j] - (t.initial[j] - t.equal[j])).abs() <= 1e-15 * t.initial[j]);
+            assert!((t.equal_reduction[j] * t.initial[j] - t.equal_difference[j]).abs() <= 1e-12 * t.initial[j]);
+            assert!((t.expert_reduction[j] * t.initial[j] - t.expert_difference[j]).abs() <= 1e-12 * t.initial[j]);
+        }
+        // The paper's own Table 3 row for PI1 satisfies the same definitions.
+        let paper = Table3::new([2.371, 0.098, 0.587, 0.303, 2.234], [1.989, 0.082, 0.449, 0.298, 1.899], [1.877; 5]);
+        assert!((paper.equal_reduction[0] - 0.1611).abs() < 5e-5);
+        assert!((paper.equal_reduction[2] - 0.2351).abs() < 5e-5);
+    }
+}
+
+case! {
+    fn expert_weights_are_the_table_2_mean_and_normalisation_is_flagged() {
+        let w = Weights::default();
+        assert_eq!(w.expert_table, PAPER_EXPERTS.to_vec());
+        let mean = w.expert_mean().unwrap();
+        for (m, want) in mean.iter().zip([0.310, 0.142, 0.154, 0.334, 0.060]) {
+            assert!((m - want).abs() < 1e-12, "{m} vs {want}");
+        }
+        let ex = w.expert().unwrap();
+        assert!(!ex.normalised, "the paper's mean row sums to 1");
+        let n = normalise("weights.custom", &[1.0, 1.0, 2.0, 0.0, 0.0]).unwrap();
+        assert!(n.normalised);
+        assert_eq!(n.w, [0.25, 0.25, 0.5, 0.0, 0.0]);
+        let e = normalise("weights.custom", &[0.2, -0.1, 0.3, 0.3, 0.3]).unwrap_err();
+        assert_eq!(e.field, "weights.custom[2]");
+        let e = normalise("weights.custom", &[0.0; 5]).unwrap_err();
+        assert_eq!(e.field, "weights.custom");
+        assert!(e.message.contains("all zero"));
+        let e = normalise("weights.custom", &[f64::NAN, 0.2, 0.2, 0.2, 0.2]).unwrap_err();
+        assert_eq!(e.field, "weights.custom[1]");
+        let bad = Weights { expert_table: vec![[0.2, 0.2, 0.2, 0.2, -1.0]], custom: None };
+        assert_eq!(bad.validate().unwrap_err().field, "weights.expert_table[1][5]");
+        assert_eq!(Weights { expert_table: vec![], custom: None }.validate().unwrap_err().field, "weights.expert_table");
+    }
+}
+
+case! {
+    fn design_bounds_are_validated_and_modes_group_the_wheels() {
+        let v = Vehicle::default();
+        let mut d = Design::default();
+        assert_eq!(d.groups(&v).len(), 6);
+        assert_eq!(d.groups(&v)[0], vec![0, 6]);
+        d.ks_bounds_n_per_m = [3e5, 2e5];
+        assert_eq!(d.validate(&v).unwrap_err().field, "design.ks_bounds_n_per_m");
+        d.ks_bounds_n_per_m = [-1.0, 2e5];
+        assert_eq!(d.validate(&v).unwrap_err().field, "design.ks_bounds_n_per_m[1]");
+        let free = Design { mode: Mode::Free, ..Design::default() };
+        assert_eq!(free.bounds(&v).lo.len(), 24);
+        let uniform = Design { mode: Mode::Uniform, ..Design::default() };
+        assert_eq!(uniform.bounds(&v).lo.len(), 2);
+        let mut odd = v.clone();
+        odd.wheels.remove(11);
+        assert_eq!(Design::default().validate(&odd).unwrap_err().field, "design.mode");
+        assert!(free.validate(&odd).is_ok());
+    }
+}
+
+case! {
+    /// With a starvation budget a single-index search falls short of what a fused search
+    /// stumbles on; the study must notice, re-run it from the better point and end consistent.
+    fn a_single_search_that_fell_short_is_repaired() {
+        let mut s = Setup::default();
+        s.pso.particles = 3;
+        s.pso.max_iterations = 2;
+        let r = run_serial(&s).unwrap();
+        assert!(!r.repairs.is_empty(), "this budget and seed are known to need a repair");
+        let e0 = r.e0.unwrap();
+        for rep in &r.repairs {
+            assert!(rep.beaten_by < rep.e0_before);
+            let after = rep.e0_after.unwrap();
+            assert!(after <= rep.beaten_by, "the re-run starts from the better point, so it is at least as good");
+            assert_eq!(e0[rep.index - 1], after);
+            let single = r.singles[rep.index - 1].as_ref().unwrap();
+            assert_eq!(single.value, after);
+        }
+        assert_eq!(r.check_passed, Some(true));
+        for o in [r.equal.as_ref().unwrap(), r.expert.as_ref().unwrap()] {
+            for j in 0..5 {
+                assert!(o.pi[j] >= e0[j], "{} PI{}", o.name, j + 1);
+            }
+        }
+    }
+}
