@@ -18,6 +18,7 @@ pub mod pso;
 pub mod response;
 pub mod road;
 pub mod setup;
+pub mod share;
 pub mod study;
 pub mod vehicle;
 
