@@ -216,3 +216,82 @@ impl Default for Runner {
         Self::new()
     }
 }
+
+/// What a URL fragment carried, applied over `base` (the defaults or the autosaved setup):
+/// `{setup, had_setup, had_weights, had_expert_table}`. Throws `{field, message}` for a bad,
+/// truncated or tampered link; the caller keeps `base`.
+#[wasm_bindgen]
+pub fn decode_link(fragment: &str, base: JsValue) -> Result<JsValue, JsValue> {
+    let base = setup_from(base)?;
+    let f = crate::share::decode_fragment(fragment).map_err(|e| input_error(&e))?;
+    #[derive(Serialize)]
+    struct Decoded {
+        setup: Setup,
+        had_setup: bool,
+        had_weights: bool,
+        had_expert_table: bool,
+    }
+    let (had_setup, had_weights, had_expert_table) = (f.setup.is_some(), f.weights.is_some(), f.expert_table.is_some());
+    let setup = f.apply_to(&base).map_err(|e| input_error(&e))?;
+    to_js(&Decoded {
+        setup,
+        had_setup,
+        had_weights,
+        had_expert_table,
+    })
+}
+
+/// Fragment (without `#`) sharing the whole setup: `s=1.<deflate+base64url>`.
+#[wasm_bindgen]
+pub fn setup_link(setup: JsValue) -> Result<String, JsValue> {
+    Ok(crate::share::encode_setup(&setup_from(setup)?))
+}
+
+/// Fragment sharing only the weights: the custom vector as `w=…` when set, else the expert
+/// table as `e=…`.
+#[wasm_bindgen]
+pub fn weights_link(setup: JsValue) -> Result<String, JsValue> {
+    let s = setup_from(setup)?;
+    Ok(match &s.weights.custom {
+        Some(w) => crate::share::encode_weights(w),
+        None => crate::share::encode_expert_table(&s.weights.expert_table),
+    })
+}
+
+/// A project file (JSON text) with the setup and, when given, the report.
+#[wasm_bindgen]
+pub fn project_file(setup: JsValue, report: JsValue) -> Result<String, JsValue> {
+    let s = setup_from(setup)?;
+    let report: Option<crate::study::StudyReport> = if report.is_null() || report.is_undefined() {
+        None
+    } else {
+        Some(from_js(report, "report")?)
+    };
+    Ok(crate::share::encode_project(&s, report.as_ref()))
+}
+
+/// Reads a project file: `{setup, report}` (report may be null). Throws `{field, message}`.
+#[wasm_bindgen]
+pub fn read_project_file(text: &str) -> Result<JsValue, JsValue> {
+    let (setup, report) = crate::share::decode_project(text).map_err(|e| input_error(&e))?;
+    #[derive(Serialize)]
+    struct Project {
+        setup: Setup,
+        report: Option<crate::study::StudyReport>,
+    }
+    to_js(&Project { setup, report })
+}
+
+/// Table 3 as CSV, or null before the fused runs finish.
+#[wasm_bindgen]
+pub fn table3_csv(report: JsValue) -> Result<Option<String>, JsValue> {
+    let r: crate::study::StudyReport = from_js(report, "report")?;
+    Ok(crate::share::table3_csv(&r))
+}
+
+/// The speed sweep as CSV, or null without a sweep.
+#[wasm_bindgen]
+pub fn sweep_csv(report: JsValue) -> Result<Option<String>, JsValue> {
+    let r: crate::study::StudyReport = from_js(report, "report")?;
+    Ok(crate::share::sweep_csv(&r))
+}
