@@ -1,0 +1,114 @@
+// Shared steps of the page tests: drive the form, run a study, read the page's state, and run
+// the native CLI on the same set-up for comparison.
+import { execFile } from "node:child_process";
+import { mkdtempSync, readFileSync, rmSync } from "node:fs";
+import { tmpdir } from "node:os";
+import path from "node:path";
+import { promisify } from "node:util";
+import { REPO_ROOT } from "./browser.mjs";
+
+const run = promisify(execFile);
+
+/** Waits for the page's core, form and worker pool. */
+export async function pageReady(page) {
+  await page.evaluate(() => window.trackride.ready);
+}
+
+/** Sets the PSO budget (and the sweep) through the form inputs, as a user would. */
+export async function setBudget(page, { particles, iterations, sweep = false }) {
+  await page.fill("#f-pso-particles", String(particles));
+  await page.fill("#f-pso-max_iterations", String(iterations));
+  if (sweep) await page.check("#f-study-sweep");
+  else await page.uncheck("#f-study-sweep");
+  // The form validates on a short debounce; Run is enabled once the set-up is valid.
+  await page.waitForFunction(
+    ([p, i]) => {
+      const s = window.trackride.getSetup();
+      return s.pso.particles === p && s.pso.max_iterations === i && !document.getElementById("run-study").disabled;
+    },
+    [particles, iterations],
+  );
+}
+
+/** Clicks Run and waits until the study has ended; returns its status. */
+export async function runStudy(page, timeout = 120_000) {
+  await page.click("#run-study");
+  await page.waitForFunction(() => window.trackride.runStatus() === "running");
+  await waitEnded(page, timeout);
+  return page.evaluate(() => window.trackride.runStatus());
+}
+
+/**
+ * Runs `action` ("cancel" clicks Cancel; otherwise a fault mode for injectFault(mode, 2)) in
+ * the page in the same frame the study reaches `phase`, so it lands early in that stage.
+ */
+export async function atPhase(page, phase, action) {
+  await page.evaluate(
+    ([phase, action]) =>
+      new Promise((resolve, reject) => {
+        const t0 = performance.now();
+        const tick = () => {
+          if (window.trackride.progress()?.phase === phase) {
+            if (action === "cancel") document.getElementById("cancel-study").click();
+            else window.trackride.injectFault(action, 2);
+            resolve();
+          } else if (window.trackride.runStatus() !== "running" || performance.now() - t0 > 60_000) {
+            reject(new Error(`the study never reached phase ${phase}`));
+          } else requestAnimationFrame(tick);
+        };
+        tick();
+      }),
+    [phase, action],
+  );
+}
+
+export async function waitEnded(page, timeout = 120_000) {
+  await page.waitForFunction(() => ["done", "cancelled", "failed"].includes(window.trackride.runStatus()), null, { timeout });
+}
+
+/** Runs `trackride study` natively with the given flags; returns the parsed --json report. */
+export async function cliStudy(flags) {
+  const dir = mkdtempSync(path.join(tmpdir(), "trackride-cli-"));
+  const file = path.join(dir, "report.json");
+  try {
+    await run("cargo", ["run", "--release", "--quiet", "--", "study", ...flags, "--json", file], {
+      cwd: REPO_ROOT,
+      maxBuffer: 64 * 1024 * 1024,
+    });
+    return JSON.parse(readFileSync(file, "utf8"));
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+}
+
+/** Table 3 as shown: per row, the seven value cells' text, and which cell is highlighted. */
+export async function shownTable3(page) {
+  return page.$$eval("#table3 tbody tr", (rows) =>
+    rows.map((tr) => {
+      const cells = [...tr.querySelectorAll("td.v")];
+      return { cells: cells.map((td) => td.querySelector(".num").textContent), best: cells.findIndex((td) => td.classList.contains("best")) };
+    }),
+  );
+}
+
+/**
+ * For every drawn chart, how many canvas pixels carry a saturated (series) colour, so a plot
+ * with only axes and grid counts as blank.
+ */
+export async function chartInk(page) {
+  return page.$$eval(".chart", (figs) =>
+    figs.map((fig) => {
+      const title = fig.querySelector("figcaption").textContent;
+      const canvas = fig.querySelector(".chart-body canvas");
+      if (!canvas) return { title, drawn: false, ink: 0 };
+      const { width, height } = canvas;
+      const px = canvas.getContext("2d").getImageData(0, 0, width, height).data;
+      let ink = 0;
+      for (let i = 0; i < px.length; i += 4) {
+        const [r, g, b, a] = [px[i], px[i + 1], px[i + 2], px[i + 3]];
+        if (a > 128 && Math.max(r, g, b) - Math.min(r, g, b) > 60) ink += 1;
+      }
+      return { title, drawn: true, ink, width, height };
+    }),
+  );
+}

@@ -1,0 +1,213 @@
+// Chart figures on uPlot (vendored into www/vendor by scripts/build-web). This module only
+// adds what every figure of the page shares: a fixed-height box (so nothing shifts when a
+// plot appears), a placeholder until there is data, axis labels with units, a live hover
+// readout in the legend, resizing with the box, shared cursor and zoom for figures with a
+// sync key, and a PNG download. uPlot itself handles drawing and devicePixelRatio.
+import uPlot from "./vendor/uPlot.esm.js";
+import { h } from "./dom.js";
+import { fmt } from "./format.js";
+
+export const ALLOC_COLORS = { baseline: "#6b7280", equal: "#1d4ed8", expert: "#c2410c" };
+export const RUN_COLORS = ["#0f766e", "#7c3aed", "#a16207", "#be185d", "#4d7c0f", "#1d4ed8", "#c2410c"];
+
+/** Plot heights (px) by size name; style.css reserves the same heights plus legend lines. */
+const PLOT_HEIGHT = { sm: 170, md: 220, lg: 260 };
+
+/** Charts sharing a sync key also share their x range: zooming one zooms all. */
+const zoomGroups = new Map();
+
+// Axis width from the longest tick label, so large or small numbers are never clipped.
+function axisSize(self, values, axisIdx, cycleNum) {
+  const axis = self.axes[axisIdx];
+  if (cycleNum > 1) return axis._size;
+  let size = axis.ticks.size + axis.gap;
+  const longest = (values ?? []).reduce((a, v) => (v.length > a.length ? v : a), "");
+  if (longest !== "") {
+    self.ctx.font = axis.font[0];
+    size += self.ctx.measureText(longest).width / devicePixelRatio;
+  }
+  return Math.ceil(size);
+}
+
+/** An x axis and a y axis with labels (units in the labels). */
+export function axes(xLabel, yLabel) {
+  return [
+    { label: xLabel, size: axisSize },
+    { label: yLabel, size: axisSize },
+  ];
+}
+
+/** A data series with a hover readout that carries its unit. */
+export function line(label, stroke, unit = "", extra = {}) {
+  return {
+    label,
+    stroke,
+    width: 1.5,
+    spanGaps: false,
+    value: (u, v) => (v == null ? "–" : `${fmt(v)}${unit ? ` ${unit}` : ""}`),
+    ...extra,
+  };
+}
+
+/** The x series (the legend's first entry shows the x under the cursor). */
+export function xSeries(label, unit = "") {
+  return { label, value: (u, v) => (v == null ? "–" : `${fmt(v)}${unit ? ` ${unit}` : ""}`) };
+}
+
+export class Chart {
+  #u = null;
+  #key = null;
+  #observer = null;
+  #lastWidth = 0;
+  #colors = [];
+
+  /**
+   * @param {HTMLElement} parent
+   * @param {{title: string, description: string, size?: "sm"|"md"|"lg", legendLines?: 1|2|3,
+   *   fileName: string, sync?: string}} opts
+   */
+  constructor(parent, { title, description, size = "md", legendLines = 1, fileName, sync = null }) {
+    this.title = title;
+    this.fileName = fileName;
+    this.sync = sync;
+    this.height = PLOT_HEIGHT[size];
+    this.placeholder = h("p", { class: "placeholder" }, "Appears when the study reaches this stage.");
+    this.body = h("div", { class: `chart-body h-${size} legend-${legendLines}`, role: "img", "aria-label": description }, this.placeholder);
+    this.pngButton = h(
+      "button",
+      { type: "button", class: "small png", disabled: true, "aria-label": `Download “${title}” as PNG`, onclick: () => this.downloadPng() },
+      "PNG",
+    );
+    this.figure = h("figure", { class: "chart" }, h("div", { class: "chart-head" }, h("figcaption", {}, title), this.pngButton), this.body);
+    parent.append(this.figure);
+  }
+
+  get plot() {
+    return this.#u;
+  }
+
+  /**
+   * Draws `data` with uPlot `options` (series, axes, scales, hooks...). When `key` matches
+   * the previous call, only the data changes; otherwise the plot is rebuilt.
+   */
+  draw(key, options, data) {
+    if (this.#u && key === this.#key) {
+      this.#u.setData(data);
+      return;
+    }
+    this.#destroyPlot();
+    this.#key = key;
+    this.#colors = options.series.map((x) => (typeof x.stroke === "string" ? x.stroke : "#333"));
+    this.placeholder.hidden = true;
+    const width = this.body.clientWidth || 600;
+    const hooks = { ...(options.hooks ?? {}) };
+    if (this.sync) hooks.setScale = [...(hooks.setScale ?? []), (u, scale) => this.#shareZoom(u, scale)];
+    this.#u = new uPlot(
+      {
+        width,
+        height: this.height,
+        legend: { live: true },
+        cursor: {
+          drag: { x: true, y: false, setScale: true },
+          sync: this.sync ? { key: this.sync } : undefined,
+        },
+        ...options,
+        scales: { x: { time: false }, ...(options.scales ?? {}) },
+        hooks,
+      },
+      data,
+      this.body,
+    );
+    this.#lastWidth = width;
+    if (this.sync) {
+      if (!zoomGroups.has(this.sync)) zoomGroups.set(this.sync, new Set());
+      zoomGroups.get(this.sync).add(this);
+    }
+    this.#observer = new ResizeObserver(() => {
+      const w = this.body.clientWidth;
+      if (this.#u && w > 0 && Math.abs(w - this.#lastWidth) >= 1) {
+        this.#lastWidth = w;
+        this.#u.setSize({ width: w, height: this.height });
+      }
+    });
+    this.#observer.observe(this.body);
+    this.pngButton.disabled = false;
+  }
+
+  /** Back to the placeholder (a new run starts). */
+  clear(text = "Appears when the study reaches this stage.") {
+    this.#destroyPlot();
+    this.placeholder.textContent = text;
+    this.placeholder.hidden = false;
+    this.pngButton.disabled = true;
+  }
+
+  #destroyPlot() {
+    this.#observer?.disconnect();
+    this.#observer = null;
+    zoomGroups.get(this.sync)?.delete(this);
+    this.#u?.destroy();
+    this.#u = null;
+    this.#key = null;
+  }
+
+  #sharing = false;
+
+  #shareZoom(u, scale) {
+    if (scale !== "x" || this.#sharing) return;
+    const { min, max } = u.scales.x;
+    for (const other of zoomGroups.get(this.sync) ?? []) {
+      if (other === this || !other.#u) continue;
+      const o = other.#u.scales.x;
+      if (o.min === min && o.max === max) continue;
+      other.#sharing = true;
+      try {
+        other.#u.setScale("x", { min, max });
+      } finally {
+        other.#sharing = false;
+      }
+    }
+  }
+
+  /** A PNG of the plot with its title and a legend, on white, at the screen's pixel ratio. */
+  downloadPng() {
+    const u = this.#u;
+    if (!u) return;
+    const src = u.ctx.canvas;
+    const r = src.width / u.width || 1;
+    const pad = Math.round(8 * r);
+    const titleH = Math.round(24 * r);
+    const legendH = Math.round(22 * r);
+    const c = document.createElement("canvas");
+    c.width = src.width + 2 * pad;
+    c.height = src.height + titleH + legendH + 2 * pad;
+    const ctx = c.getContext("2d");
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(0, 0, c.width, c.height);
+    ctx.fillStyle = "#111";
+    ctx.font = `bold ${Math.round(14 * r)}px system-ui, sans-serif`;
+    ctx.textBaseline = "middle";
+    ctx.fillText(this.title, pad, pad + titleH / 2);
+    ctx.drawImage(src, pad, pad + titleH);
+    ctx.font = `${Math.round(12 * r)}px system-ui, sans-serif`;
+    let x = pad;
+    const y = pad + titleH + src.height + legendH / 2;
+    u.series.forEach((s, i) => {
+      if (i === 0 || !s.show) return;
+      ctx.fillStyle = this.#colors[i] ?? "#333";
+      ctx.fillRect(x, y - 5 * r, 14 * r, 10 * r);
+      ctx.fillStyle = "#111";
+      ctx.fillText(String(s.label), x + 18 * r, y);
+      x += 18 * r + ctx.measureText(String(s.label)).width + 16 * r;
+    });
+    c.toBlob((blob) => {
+      if (!blob) return;
+      const url = URL.createObjectURL(blob);
+      const a = h("a", { href: url, download: `${this.fileName}.png`, class: "sr-only" });
+      document.body.append(a);
+      a.click();
+      a.remove();
+      setTimeout(() => URL.revokeObjectURL(url), 10_000);
+    }, "image/png");
+  }
+}

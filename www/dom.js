@@ -1,0 +1,103 @@
+// Tiny DOM helpers. Text always goes in through textContent / text nodes, never innerHTML,
+// so nothing a user types or a report carries can become markup.
+
+/**
+ * Creates an element. `props`: `class`, `text`, `on<event>` listeners, boolean or string
+ * attributes (`true` sets an empty attribute, `false`/`null` skips it). Children may be
+ * nodes, strings (as text) or nested arrays; null/undefined/false are skipped.
+ */
+export function h(tag, props = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(props)) {
+    if (v == null || v === false) continue;
+    if (k === "class") e.className = v;
+    else if (k === "text") e.textContent = String(v);
+    else if (k.startsWith("on") && typeof v === "function") e.addEventListener(k.slice(2), v);
+    else e.setAttribute(k, v === true ? "" : String(v));
+  }
+  append(e, children);
+  return e;
+}
+
+function append(parent, children) {
+  for (const c of children) {
+    if (c == null || c === false) continue;
+    if (Array.isArray(c)) append(parent, c);
+    else parent.append(c instanceof Node ? c : document.createTextNode(String(c)));
+  }
+}
+
+/** Replaces every child of `parent`. */
+export function replaceChildren(parent, ...children) {
+  parent.replaceChildren();
+  append(parent, children);
+}
+
+/** Runs `fn` at most once per `ms`, always with the latest call's arguments, trailing edge. */
+export function throttle(fn, ms) {
+  let timer = null;
+  let last = 0;
+  let args = null;
+  const fire = () => {
+    timer = null;
+    last = performance.now();
+    fn(...args);
+  };
+  const call = (...a) => {
+    args = a;
+    if (timer !== null) return;
+    timer = setTimeout(fire, Math.max(0, last + ms - performance.now()));
+  };
+  call.flush = () => {
+    if (timer !== null) {
+      clearTimeout(timer);
+      fire();
+    }
+  };
+  call.cancel = () => {
+    if (timer !== null) clearTimeout(timer);
+    timer = null;
+  };
+  return call;
+}
+
+/** A queue that runs one piece of work per macrotask, so no single task blocks the page long. */
+export class TaskQueue {
+  #pending = new Map();
+  #scheduled = false;
+  #channel = new MessageChannel();
+
+  constructor() {
+    this.#channel.port1.onmessage = () => this.#runOne();
+  }
+
+  /** Queues `fn` under `key`; a later call with the same key replaces a still-pending one. */
+  add(key, fn) {
+    this.#pending.delete(key);
+    this.#pending.set(key, fn);
+    this.#kick();
+  }
+
+  clear() {
+    this.#pending.clear();
+  }
+
+  #kick() {
+    if (this.#scheduled || this.#pending.size === 0) return;
+    this.#scheduled = true;
+    this.#channel.port2.postMessage(0);
+  }
+
+  #runOne() {
+    this.#scheduled = false;
+    const first = this.#pending.entries().next();
+    if (first.done) return;
+    const [key, fn] = first.value;
+    this.#pending.delete(key);
+    try {
+      fn();
+    } finally {
+      this.#kick();
+    }
+  }
+}

@@ -1,0 +1,232 @@
+// A pool of module workers, each with its own wasm instance (see worker.js). The main thread
+// only queues tasks here; the pool hands each worker at most DEPTH tasks at a time, so a
+// worker finds its next task waiting when it finishes one instead of idling for a round trip.
+//
+// Faults: a worker that throws, dies or reports an internal error is terminated and replaced,
+// and the task it was running is retried once on the fresh worker (the other tasks it held are
+// re-queued without penalty). A second failure of the same task rejects it with PoolError.
+// terminate() stops every worker at once (cancel); the pool re-spawns lazily on the next task.
+
+const DEPTH = 2;
+
+/** A task failed twice, or the workers cannot start. */
+export class PoolError extends Error {}
+
+/** The pool was terminated while the task was queued or running. */
+export class CancelledError extends Error {}
+
+/** The core rejected the task's input ({field, message}); retrying would not help. */
+export class JobError extends Error {
+  constructor({ field, message }) {
+    super(message);
+    this.field = field;
+  }
+}
+
+export class WorkerPool {
+  #size;
+  #module;
+  #url;
+  #slots = [];
+  #queue = [];
+  #nextTask = 1;
+  #nextSlot = 1;
+  #setup = null;
+  #setupKey = 0;
+  #startFailures = 0;
+  #fault = null;
+  /** Counters for tests and the status line. */
+  stats = { dispatched: 0, completed: 0, respawned: 0, retried: 0, compute_ms: 0 };
+  /** Called with the live worker count whenever it changes. */
+  onWorkers = null;
+
+  /**
+   * @param {{size: number, module?: WebAssembly.Module, url?: URL}} opts `module` is the
+   *   compiled core, shared with the workers so each skips the download and compile.
+   */
+  constructor({ size, module, url = new URL("./worker.js", import.meta.url) }) {
+    this.#size = size;
+    this.#module = module;
+    this.#url = url;
+  }
+
+  get size() {
+    return this.#size;
+  }
+
+  get workerCount() {
+    return this.#slots.length;
+  }
+
+  /** Starts workers up to the pool size (after a terminate, this is the lazy re-spawn). */
+  ensure() {
+    while (this.#slots.length < this.#size) this.#spawn();
+  }
+
+  /** The setup later jobs run under; each worker receives it once, with its first such job. */
+  setSetup(setup) {
+    this.#setup = setup;
+    this.#setupKey += 1;
+  }
+
+  /** Runs a study job; resolves to {output, ms} (ms: the worker's compute time). */
+  run(job) {
+    return this.#enqueue({ kind: "job", job, setup: this.#setup, setupKey: this.#setupKey }, false);
+  }
+
+  /** Runs `simulate` of the core in a worker, ahead of queued study jobs. */
+  simulate(setup, allocation, method) {
+    return this.#enqueue({ kind: "simulate", setup, allocation, method }, true);
+  }
+
+  /**
+   * Test hook: the next task sent to a worker crashes it ("die") or fails with an internal
+   * error ("throw"), and so do its next `times − 1` retries (times = 2 exhausts the retry).
+   */
+  injectFault(mode, times = 1) {
+    this.#fault = { mode, left: times, task: null };
+  }
+
+  /** Stops every worker now; queued and running tasks reject with CancelledError. */
+  terminate() {
+    const slots = this.#slots;
+    this.#slots = [];
+    const cancelled = new CancelledError("cancelled");
+    for (const slot of slots) {
+      slot.worker.terminate();
+      for (const t of slot.busy) t.reject(cancelled);
+    }
+    for (const t of this.#queue.splice(0)) t.reject(cancelled);
+    this.#startFailures = 0;
+    this.#fault = null;
+    if (slots.length) this.#notify();
+  }
+
+  #enqueue(task, urgent) {
+    return new Promise((resolve, reject) => {
+      Object.assign(task, { id: this.#nextTask++, resolve, reject, attempts: 0 });
+      if (urgent) this.#queue.unshift(task);
+      else this.#queue.push(task);
+      this.ensure();
+      this.#drain();
+    });
+  }
+
+  #spawn() {
+    const worker = new Worker(this.#url, { type: "module" });
+    const slot = { id: this.#nextSlot++, worker, ready: false, busy: [], setupKey: null };
+    worker.onmessage = (ev) => this.#onMessage(slot, ev.data);
+    worker.onerror = (ev) => {
+      // Handled here: the pool replaces the worker, so the page need not see an uncaught error.
+      ev.preventDefault();
+      this.#fail(slot, null, ev.message || "the worker stopped with an error");
+    };
+    worker.onmessageerror = () => this.#fail(slot, null, "a message from the worker could not be read");
+    worker.postMessage({ type: "init", module: this.#module });
+    this.#slots.push(slot);
+    this.#notify();
+    return slot;
+  }
+
+  #notify() {
+    this.onWorkers?.(this.#slots.length);
+  }
+
+  #drain() {
+    while (this.#queue.length) {
+      let best = null;
+      for (const s of this.#slots) {
+        if (s.ready && s.busy.length < DEPTH && (!best || s.busy.length < best.busy.length)) best = s;
+      }
+      if (!best) return;
+      this.#send(best, this.#queue.shift());
+    }
+  }
+
+  #send(slot, task) {
+    let msg;
+    if (task.kind === "job") {
+      msg = { type: "job", task: task.id, job: task.job };
+      if (slot.setupKey !== task.setupKey) {
+        msg.setup = task.setup;
+        slot.setupKey = task.setupKey;
+      }
+    } else {
+      msg = { type: "simulate", task: task.id, setup: task.setup, allocation: task.allocation, method: task.method };
+    }
+    const f = this.#fault;
+    if (f && (f.task === null || f.task === task.id)) {
+      msg.fault = f.mode;
+      f.task = task.id;
+      f.left -= 1;
+      if (f.left <= 0) this.#fault = null;
+    }
+    slot.busy.push(task);
+    this.stats.dispatched += 1;
+    slot.worker.postMessage(msg);
+  }
+
+  #onMessage(slot, data) {
+    if (!this.#slots.includes(slot)) return;
+    if (data.type === "ready") {
+      slot.ready = true;
+      this.#startFailures = 0;
+      this.#drain();
+      return;
+    }
+    if (data.type === "fatal") {
+      this.#fail(slot, null, `the worker could not start the core: ${data.message}`);
+      return;
+    }
+    const k = slot.busy.findIndex((t) => t.id === data.task);
+    if (k < 0) return;
+    const task = slot.busy[k];
+    if (data.type === "failed" && data.internal) {
+      this.#fail(slot, task, data.error.message);
+      return;
+    }
+    slot.busy.splice(k, 1);
+    if (data.type === "done") {
+      this.stats.completed += 1;
+      this.stats.compute_ms += data.ms;
+      task.resolve({ output: data.output, ms: data.ms });
+    } else {
+      task.reject(new JobError(data.error));
+    }
+    this.#drain();
+  }
+
+  /** Replaces a broken worker; `culprit` (default: the task it was running) is retried once. */
+  #fail(slot, culprit, reason) {
+    const at = this.#slots.indexOf(slot);
+    if (at < 0) return;
+    this.#slots.splice(at, 1);
+    slot.worker.terminate();
+    this.stats.respawned += 1;
+    const tasks = slot.busy;
+    culprit ??= tasks[0] ?? null;
+    if (!slot.ready) this.#startFailures += 1;
+    // Back to the front of the queue, in their original order.
+    for (let i = tasks.length - 1; i >= 0; i--) {
+      const t = tasks[i];
+      if (t === culprit) {
+        t.attempts += 1;
+        if (t.attempts > 1) {
+          const what = t.kind === "job" ? `the ${t.job.label} job` : "the simulation";
+          t.reject(new PoolError(`${what} failed twice, on two fresh workers (${reason})`));
+          continue;
+        }
+        this.stats.retried += 1;
+      }
+      this.#queue.unshift(t);
+    }
+    if (this.#startFailures >= 2) {
+      const err = new PoolError(`the compute workers could not start (${reason})`);
+      for (const t of this.#queue.splice(0)) t.reject(err);
+      this.#notify();
+      return;
+    }
+    this.#spawn();
+    this.#drain();
+  }
+}

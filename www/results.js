@@ -1,0 +1,510 @@
+// The study's results, drawn as the paper draws them: Table 3, e0, the optimised allocation,
+// convergence (Figure 13), response histories (Figure 14 a–e), road input (Figure 1), the
+// spectrum of z̈_1 (Figure 5b), the modes, and the speed sweep (Figures 8–11).
+//
+// Every number comes from the core's StudyReport. render(report) may be called as often as
+// the report grows; each part redraws only when its own inputs changed, and chart work goes
+// through a TaskQueue, one piece per task, so streaming results never block the page.
+// The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
+import uPlot from "./vendor/uPlot.esm.js";
+import { ALLOC_COLORS, Chart, RUN_COLORS, axes, line, xSeries } from "./charts.js";
+import { h, replaceChildren, TaskQueue } from "./dom.js";
+import { fmt, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
+
+const ALLOCS = ["baseline", "equal", "expert"];
+const ALLOC_LABEL = { baseline: "baseline", equal: "equal weights", expert: "expert weights" };
+const ROADS = ["paved", "gobi", "rough", "gravel"];
+const RUNS = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert"];
+
+const RESPONSE_SIGNALS = [
+  ["acc1_m_per_s2", "a", "Body acceleration above wheel 1, z̈₁", "z̈₁ (m/s²)", "m/s²"],
+  ["disp1_m", "b", "Dynamic displacement of wheel 1, xt₁ − z₁", "displacement (m)", "m"],
+  ["relvel1_m_per_s", "c", "Relative velocity at wheel 1, ẋt₁ − ż₁", "relative velocity (m/s)", "m/s"],
+  ["pitch_acc_rad_per_s2", "d", "Pitch angular acceleration, θ̈", "θ̈ (rad/s²)", "rad/s²"],
+  ["fd1_n", "e", "Dynamic tyre load of wheel 1, Fd₁", "Fd₁ (N)", "N"],
+];
+
+const finite = (v) => (Number.isFinite(v) ? v : null);
+
+export class Results {
+  #queue = new TaskQueue();
+  #seen = {};
+  #report = null;
+  #charts = {};
+  #el = {};
+
+  /** @param {HTMLElement} root the #results section; its sub-sections are filled here. */
+  constructor(root) {
+    this.root = root;
+    this.#build();
+  }
+
+  /** Clears everything for a new run of `setup` (sizes the tables to its wheels). */
+  reset(setup) {
+    this.#queue.clear();
+    this.#seen = {};
+    this.#report = null;
+    this.#el.status.textContent = "Running…";
+    this.#renderE0(null);
+    this.#renderTable3(null);
+    this.#renderAllocationTable(null, setup.vehicle.wheels.length);
+    this.#renderModes(null, setup.vehicle.wheels.length + 3);
+    for (const c of Object.values(this.#charts)) c.clear();
+    this.#buildSweep(setup.study.sweep);
+  }
+
+  /** The last report rendered. */
+  get report() {
+    return this.#report;
+  }
+
+  render(report, statusText) {
+    this.#report = report;
+    if (statusText) this.#el.status.textContent = statusText;
+    this.#renderE0(report);
+    const sig = (name, value) => {
+      if (this.#seen[name] === value) return false;
+      this.#seen[name] = value;
+      return true;
+    };
+    if (sig("table3", Boolean(report.table3))) this.#renderTable3(report);
+    const haveBoth = Boolean(report.equal && report.expert);
+    if (sig("alloc", haveBoth)) {
+      this.#renderAllocationTable(report, report.baseline.ks.length);
+      if (haveBoth) this.#queue.add("alloc-charts", () => this.#drawAllocationCharts(report));
+    }
+    // A self-check repair re-runs a search and lengthens its history: key on the histories.
+    const conv = RUNS.map((_, r) => this.#optimum(report, r));
+    const convKey = conv.map((o) => (o ? `${o.history.length}:${o.value}` : "-")).join(",");
+    if (sig("conv", convKey) && conv.some(Boolean)) this.#queue.add("conv", () => this.#drawConvergence(report));
+    const respKey = ALLOCS.map((a) => (report.responses[a] ? 1 : 0)).join("");
+    if (sig("resp", respKey) && respKey.includes("1")) {
+      // One chart per task: a response chart holds thousands of points per series.
+      for (const [key, letter] of RESPONSE_SIGNALS) this.#queue.add(`resp-${letter}`, () => this.#drawResponse(report, key, letter));
+      this.#queue.add("road", () => this.#drawRoad(report));
+      this.#queue.add("psd", () => this.#drawPsd(report));
+    }
+    const modesKey = `${report.modes.baseline.length}-${Boolean(report.modes.equal)}-${Boolean(report.modes.expert)}`;
+    if (sig("modes", modesKey)) this.#renderModes(report, report.baseline.ks.length + 3);
+    const sweepLen = report.sweep ? report.sweep.length : -1;
+    if (sig("sweep", sweepLen) && sweepLen > 0) {
+      for (const road of ROADS) this.#queue.add(`sweep-${road}`, () => this.#drawSweep(report, road));
+    }
+  }
+
+  #optimum(report, r) {
+    return r < 5 ? report.singles[r] : r === 5 ? report.equal : report.expert;
+  }
+
+  // --------------------------------------------------------------- skeleton ---
+
+  #section(id, title, ...content) {
+    const hid = `${id}-h`;
+    const s = h("section", { id, class: "result", "aria-labelledby": hid }, h("h3", { id: hid }, title), ...content);
+    this.root.append(s);
+    return s;
+  }
+
+  #build() {
+    this.#el.status = h("p", { id: "result-status", class: "result-status" }, "No study run yet. Results appear here as each stage finishes.");
+    this.root.append(this.#el.status);
+
+    this.#el.e0 = h("div", { class: "table-wrap" });
+    this.#el.check = h("p", { class: "note", id: "self-check" });
+    this.#section("res-e0", "Single-index optima e0 (the fused objective's reference)", this.#el.e0, this.#el.check);
+
+    this.#el.table3 = h("div", { class: "table-wrap" });
+    this.#el.copyStatus = h("span", { class: "note", "aria-live": "polite", id: "copy-status" });
+    this.#el.copy = h("button", { type: "button", id: "copy-table3", disabled: true, onclick: () => this.#copyTable3() }, "Copy as TSV");
+    this.#section("res-table3", "Table 3: indexes before and after optimisation", this.#el.table3, h("div", { class: "row-actions" }, this.#el.copy, this.#el.copyStatus));
+
+    this.#el.alloc = h("div", { class: "table-wrap" });
+    const allocCharts = h("div", { class: "chart-grid two" });
+    this.#charts.ks = new Chart(allocCharts, { title: "Suspension stiffness ks per wheel", description: "Bar chart of ks per wheel for baseline, equal and expert", fileName: "trackride-ks", size: "sm", legendLines: 2 });
+    this.#charts.cs = new Chart(allocCharts, { title: "Suspension damping cs per wheel", description: "Bar chart of cs per wheel for baseline, equal and expert", fileName: "trackride-cs", size: "sm", legendLines: 2 });
+    this.#section("res-alloc", "Optimised allocation: ks and cs per wheel", this.#el.alloc, allocCharts);
+
+    const conv = h("div", {});
+    this.#charts.conv = new Chart(conv, {
+      title: "Figure 13: convergence of the seven searches",
+      description: "Best objective value against iteration for the five single-index searches and the two fused searches, log scale",
+      fileName: "trackride-convergence",
+      size: "lg",
+      legendLines: 3,
+    });
+    this.#section("res-conv", "Convergence (Figure 13)", conv);
+
+    const resp = h("div", { class: "chart-grid" });
+    for (const [, letter, title] of RESPONSE_SIGNALS) {
+      this.#charts[`resp-${letter}`] = new Chart(resp, {
+        title: `Figure 14${letter}: ${title}`,
+        description: `${title} against time for baseline, equal and expert allocations`,
+        fileName: `trackride-fig14${letter}`,
+        sync: "time",
+        legendLines: 2,
+      });
+    }
+    this.#charts.road = new Chart(resp, {
+      title: "Figure 1: road input under wheels 1 and 4",
+      description: "Road profile height under wheel 1 and wheel 4 against time",
+      fileName: "trackride-road",
+      sync: "time",
+    });
+    this.#section(
+      "res-resp",
+      "Response histories (Figure 14 a–e) and road input (Figure 1)",
+      h("p", { class: "note" }, "Time-domain simulations over the measuring window. Drag across any chart to zoom all of them; double-click to reset."),
+      resp,
+    );
+
+    const psd = h("div", {});
+    this.#charts.psd = new Chart(psd, {
+      title: "Figure 5b: spectrum of z̈₁",
+      description: "Power spectral density of the body acceleration above wheel 1 against frequency, with each allocation's peak marked",
+      fileName: "trackride-psd",
+      legendLines: 2,
+    });
+    this.#section("res-psd", "Spectrum of the driver's acceleration (Figure 5b)", psd);
+
+    this.#el.modes = h("div", { class: "table-wrap" });
+    this.#section("res-modes", "Vibration modes", this.#el.modes);
+
+    this.#el.sweep = h("div", {});
+    this.#section("res-sweep", "Speed sweep on the four GJB roads (Figures 8–11)", this.#el.sweep);
+    this.#buildSweep(false);
+
+    this.#renderE0(null);
+    this.#renderTable3(null);
+    this.#renderAllocationTable(null, 12);
+    this.#renderModes(null, 15);
+  }
+
+  #buildSweep(on) {
+    for (const k of Object.keys(this.#charts)) {
+      if (k.startsWith("sweep-")) {
+        this.#charts[k].clear();
+        delete this.#charts[k];
+      }
+    }
+    if (!on) {
+      replaceChildren(this.#el.sweep, h("p", { class: "placeholder-block" }, "The sweep is off in this set-up (Study panel). Turn it on to get the five indexes against speed on each road."));
+      return;
+    }
+    const blocks = ROADS.map((road) => {
+      const grid = h("div", { class: "chart-grid five" });
+      INDEX_SHORT.forEach((pi, j) => {
+        this.#charts[`sweep-${road}-${j}`] = new Chart(grid, {
+          title: `${road}: ${INDEX_NAMES[j]}`,
+          description: `${INDEX_NAMES[j]} against speed on the ${road} road for baseline, equal and expert`,
+          fileName: `trackride-sweep-${road}-${pi}`,
+          size: "sm",
+          legendLines: 2,
+        });
+      });
+      return h("div", { class: "sweep-road" }, h("h4", {}, `${road} road (GJB, calibrated, see docs)`), grid);
+    });
+    replaceChildren(this.#el.sweep, blocks);
+  }
+
+  // ----------------------------------------------------------------- tables ---
+
+  #renderE0(report) {
+    const rows = INDEX_NAMES.map((name, j) => {
+      const o = report?.singles?.[j];
+      const e0 = report?.e0?.[j];
+      return h(
+        "tr",
+        {},
+        h("th", { scope: "row" }, name),
+        h("td", { class: "num" }, e0 !== undefined && e0 !== null ? fmt(e0) : o ? fmt(o.value) : "–"),
+        h("td", {}, INDEX_UNITS[j]),
+        h("td", { class: "num" }, report ? fmt(report.baseline.pi[j]) : "–"),
+        h("td", { class: "num" }, o ? String(o.iterations) : "–"),
+        h("td", {}, o ? stopText(o.stop_reason) : "–"),
+        h("td", { class: "num" }, o ? String(o.evaluations) : "–"),
+      );
+    });
+    replaceChildren(
+      this.#el.e0,
+      h(
+        "table",
+        { class: "data", id: "e0-table" },
+        h("caption", { class: "sr-only" }, "Single-index optima"),
+        h("thead", {}, h("tr", {}, ["index", "e0", "unit", "baseline", "iterations", "stop", "evaluations"].map((t) => h("th", { scope: "col" }, t)))),
+        h("tbody", {}, rows),
+      ),
+    );
+    const bits = [];
+    if (report?.baseline?.u_equal !== undefined && report?.baseline?.u_equal !== null) {
+      bits.push(`Baseline U: ${fmt(report.baseline.u_equal)} (equal weights), ${fmt(report.baseline.u_expert)} (expert weights).`);
+    }
+    if (report?.equal) bits.push(`Optimum U: ${fmt(report.equal.u)} (equal), ${fmt(report.expert?.u)} (expert).`);
+    for (const r of report?.repairs ?? []) {
+      bits.push(`Self-check: the ${r.found_by} optimum beat e0_${r.index} (${fmt(r.beaten_by)} < ${fmt(r.e0_before)}); that search re-ran from the better point${r.e0_after !== undefined && r.e0_after !== null ? `: e0_${r.index} = ${fmt(r.e0_after)}` : ""}.`);
+    }
+    if (report?.check_passed === true) bits.push("Self-check passed: every fused PI_j ≥ e0_j.");
+    if (report?.check_passed === false) bits.push("Self-check FAILED: a fused optimum still beats a single-index optimum.");
+    if (report) {
+      const w = report.weights_expert;
+      bits.push(`Expert weights: ${w.w.map((x) => fmtFixed(x, 3)).join(", ")}${w.normalised ? " (normalised to sum 1)" : ""}.`);
+    }
+    this.#el.check.textContent = bits.join(" ");
+  }
+
+  #renderTable3(report) {
+    const t = report?.table3;
+    const rows = t ? table3Rows(t) : INDEX_NAMES.map((name, j) => ({ name, unit: INDEX_UNITS[j], cells: Array(7).fill("–"), best: -1 }));
+    const body = h("tbody");
+    for (const r of rows) {
+      const [short, ...rest] = r.name.split(" ");
+      const tr = h("tr", {}, h("th", { scope: "row" }, short, h("span", { class: "index-name" }, rest.join(" "))));
+      r.cells.forEach((text, k) => {
+        const best = k === r.best;
+        tr.append(h("td", { class: `v${best ? " best" : ""}`, "data-col": TABLE3_COLUMNS[k] }, h("span", { class: "num" }, text), best ? h("span", { class: "sr-only" }, " (best)") : null));
+      });
+      tr.append(h("td", { class: "unit" }, r.unit));
+      body.append(tr);
+    }
+    replaceChildren(
+      this.#el.table3,
+      h(
+        "table",
+        { class: "data table3", id: "table3" },
+        // The same caption before and after: a caption that changed length would move the page.
+        h("caption", {}, "Lower is better for every index; the best of initial, equal and expert is highlighted. Reduction = (initial − optimum)/initial. Filled in when both fused searches finish."),
+        h(
+          "thead",
+          {},
+          h("tr", {}, h("td"), h("td"), h("th", { scope: "colgroup", colspan: "3" }, "equal weights"), h("th", { scope: "colgroup", colspan: "3" }, "expert weights"), h("td")),
+          h("tr", {}, ["index", "initial", "value", "difference", "reduction", "value", "difference", "reduction", "unit"].map((x) => h("th", { scope: "col" }, x))),
+        ),
+        body,
+      ),
+    );
+    this.#el.copy.disabled = !t;
+    this.#el.copyStatus.textContent = "";
+  }
+
+  async #copyTable3() {
+    const t = this.#report?.table3;
+    if (!t) return;
+    const text = table3Tsv(t);
+    try {
+      await navigator.clipboard.writeText(text);
+    } catch {
+      // Clipboard API refused (permissions, insecure origin): the selection route still works.
+      const area = h("textarea", { class: "sr-only", readonly: true });
+      area.value = text;
+      document.body.append(area);
+      area.select();
+      document.execCommand("copy");
+      area.remove();
+    }
+    this.#el.copyStatus.textContent = "Copied Table 3 as tab-separated text.";
+  }
+
+  #renderAllocationTable(report, wheels) {
+    const has = Boolean(report?.equal && report?.expert);
+    const v = report?.setup?.vehicle;
+    const body = h("tbody");
+    for (let i = 0; i < wheels; i++) {
+      const cell = (x) => h("td", { class: "num" }, has ? fmt(x / 1e3) : "–");
+      body.append(
+        h(
+          "tr",
+          {},
+          h("th", { scope: "row" }, String(i + 1)),
+          h("td", {}, v ? (v.wheels[i].ly_m > 0 ? "left" : "right") : "–"),
+          h("td", { class: "num" }, v ? fmtFixed(v.wheels[i].lz_m, 3) : "–"),
+          cell(report?.baseline.ks[i]),
+          cell(report?.equal?.ks[i]),
+          cell(report?.expert?.ks[i]),
+          cell(report?.baseline.cs[i]),
+          cell(report?.equal?.cs[i]),
+          cell(report?.expert?.cs[i]),
+        ),
+      );
+    }
+    replaceChildren(
+      this.#el.alloc,
+      h(
+        "table",
+        { class: "data", id: "alloc-table" },
+        h("caption", { class: "sr-only" }, "Stiffness and damping per wheel"),
+        h(
+          "thead",
+          {},
+          h("tr", {}, h("td", { colspan: "3" }), h("th", { scope: "colgroup", colspan: "3" }, "ks (kN/m)"), h("th", { scope: "colgroup", colspan: "3" }, "cs (kN s/m)")),
+          h("tr", {}, ["wheel", "side", "lz (m)", "baseline", "equal", "expert", "baseline", "equal", "expert"].map((x) => h("th", { scope: "col" }, x))),
+        ),
+        body,
+      ),
+    );
+  }
+
+  #renderModes(report, rows) {
+    const sets = ALLOCS.map((a) => report?.modes?.[a] ?? null);
+    const n = Math.max(rows, ...sets.map((s) => (s ? s.length : 0)));
+    const body = h("tbody");
+    for (let i = 0; i < n; i++) {
+      const tr = h("tr", {}, h("th", { scope: "row" }, String(i + 1)));
+      for (const s of sets) {
+        const m = s?.[i];
+        tr.append(h("td", {}, m ? m.label : "–"), h("td", { class: "num" }, m ? fmtFixed(m.freq_hz, 3) : "–"), h("td", { class: "num" }, m ? fmtFixed(m.damping_ratio, 3) : "–"));
+      }
+      body.append(tr);
+    }
+    replaceChildren(
+      this.#el.modes,
+      h(
+        "table",
+        { class: "data", id: "modes-table" },
+        h("caption", { class: "sr-only" }, "Natural frequencies and damping ratios"),
+        h(
+          "thead",
+          {},
+          h("tr", {}, h("td"), ALLOCS.map((a) => h("th", { scope: "colgroup", colspan: "3" }, ALLOC_LABEL[a]))),
+          h("tr", {}, h("th", { scope: "col" }, "mode"), ALLOCS.map(() => ["shape", "f (Hz)", "ζ"].map((x) => h("th", { scope: "col" }, x)))),
+        ),
+        body,
+      ),
+    );
+  }
+
+  // ----------------------------------------------------------------- charts ---
+
+  #drawAllocationCharts(report) {
+    const n = report.baseline.ks.length;
+    const xs = Array.from({ length: n }, (_, i) => i + 1);
+    for (const [chart, key, unit, label] of [
+      [this.#charts.ks, "ks", "kN/m", "ks (kN/m)"],
+      [this.#charts.cs, "cs", "kN s/m", "cs (kN s/m)"],
+    ]) {
+      const series = [xSeries("wheel")];
+      const data = [xs];
+      ALLOCS.forEach((a, k) => {
+        const src = a === "baseline" ? report.baseline : report[a];
+        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], unit, { fill: `${ALLOC_COLORS[a]}cc`, width: 0, paths: groupedBars(k), points: { show: false }, fillTo: 0 }));
+        data.push(src[key].map((v) => v / 1e3));
+      });
+      chart.draw(
+        `bars-${n}`,
+        {
+          series,
+          axes: [{ ...axes("wheel", label)[0], splits: () => xs, values: (u, s) => s.map((v) => String(v)) }, axes("wheel", label)[1]],
+          scales: { x: { time: false, range: [0.5, n + 0.5] }, y: { range: (u, min, max) => [0, max * 1.08] } },
+          cursor: { drag: { x: false, y: false } },
+        },
+        data,
+      );
+    }
+  }
+
+  #drawConvergence(report) {
+    const opts = RUNS.map((_, r) => this.#optimum(report, r));
+    const len = Math.max(1, ...opts.map((o) => (o ? o.history.length : 0)));
+    const xs = Array.from({ length: len }, (_, i) => i + 1);
+    const series = [xSeries("iteration")];
+    const data = [xs];
+    opts.forEach((o, r) => {
+      if (!o) return;
+      const unit = r < 5 ? INDEX_UNITS[r] : "";
+      series.push(line(r < 5 ? `${RUNS[r]} (e0 search)` : `U, ${RUNS[r]} weights`, RUN_COLORS[r], unit === "–" ? "" : unit));
+      data.push(xs.map((_, i) => (i < o.history.length && o.history[i] > 0 ? finite(o.history[i]) : null)));
+    });
+    this.#charts.conv.draw(series.map((s) => s.label).join("|"), { series, axes: axes("iteration", "best objective (log scale)"), scales: { y: { distr: 3, log: 10 } } }, data);
+  }
+
+  #responses(report) {
+    return ALLOCS.map((a) => [a, report.responses[a]]).filter(([, r]) => r);
+  }
+
+  #drawResponse(report, key, letter) {
+    const present = this.#responses(report);
+    const base = present[0][1];
+    const n = Math.min(...present.map(([, r]) => r.t_s.length));
+    const sigDef = RESPONSE_SIGNALS.find((s) => s[0] === key);
+    const series = [xSeries("t", "s")];
+    const data = [base.t_s.slice(0, n)];
+    for (const [a, r] of present) {
+      series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], sigDef[4]));
+      data.push(r[key].slice(0, n));
+    }
+    this.#charts[`resp-${letter}`].draw(present.map(([a]) => a).join(","), { series, axes: axes("time (s)", sigDef[3]) }, data);
+  }
+
+  #drawRoad(report) {
+    const r = this.#responses(report)[0][1];
+    this.#charts.road.draw(
+      "road",
+      {
+        series: [xSeries("t", "s"), line("road under wheel 1", "#0f766e", "m"), line("road under wheel 4", "#7c3aed", "m")],
+        axes: axes("time (s)", "road height q (m)"),
+      },
+      [r.t_s, r.road1_m, r.road4_m],
+    );
+  }
+
+  #drawPsd(report) {
+    const present = this.#responses(report);
+    const f = present[0][1].acc1_freq_hz;
+    const series = [xSeries("f", "Hz")];
+    const data = [f];
+    const peaks = [];
+    for (const [a, r] of present) {
+      series.push(line(`${ALLOC_LABEL[a]} (peak ${fmtFixed(r.acc1_peak_hz, 2)} Hz)`, ALLOC_COLORS[a], "(m/s²)²/Hz"));
+      data.push(r.acc1_psd.slice(0, f.length));
+      peaks.push([r.acc1_peak_hz, ALLOC_COLORS[a]]);
+    }
+    // The peak frequency of each allocation as a dashed vertical line.
+    const markPeaks = (u) => {
+      const { ctx } = u;
+      const { top, height } = u.bbox;
+      ctx.save();
+      ctx.lineWidth = 1.5 * devicePixelRatio;
+      ctx.setLineDash([6 * devicePixelRatio, 4 * devicePixelRatio]);
+      for (const [hz, color] of peaks) {
+        const x = Math.round(u.valToPos(hz, "x", true));
+        ctx.strokeStyle = color;
+        ctx.beginPath();
+        ctx.moveTo(x, top);
+        ctx.lineTo(x, top + height);
+        ctx.stroke();
+      }
+      ctx.restore();
+    };
+    this.#charts.psd.draw(present.map(([a]) => a).join(","), { series, axes: axes("frequency (Hz)", "PSD of z̈₁ ((m/s²)²/Hz)"), hooks: { draw: [markPeaks] } }, data);
+  }
+
+  #drawSweep(report, road) {
+    const pts = report.sweep.filter((p) => p.road === road);
+    const speeds = [...report.setup.study.sweep_speeds_kmh].sort((a, b) => a - b);
+    INDEX_SHORT.forEach((_, j) => {
+      const series = [xSeries("v", "km/h")];
+      const data = [speeds];
+      for (const a of ALLOCS) {
+        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j], { points: { show: true, size: 5 } }));
+        data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.[a][j])));
+      }
+      this.#charts[`sweep-${road}-${j}`].draw("sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
+    });
+  }
+}
+
+function stopText(reason) {
+  if (reason === "Stalled") return "stalled";
+  if (reason === "MaxIterations") return "iteration limit";
+  return "–";
+}
+
+// Three bars per wheel side by side: series k of three takes the k-th third of the slot.
+function groupedBars(k) {
+  const width = 0.26;
+  return uPlot.paths.bars({
+    size: [1, Infinity],
+    disp: {
+      x0: { unit: 3, values: (u) => u.data[0].map((x) => x - 1.5 * width + k * width) },
+      size: { unit: 3, values: () => [width * 0.95] },
+    },
+  });
+}
