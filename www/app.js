@@ -5,8 +5,11 @@
 // For tests and scripts the page exposes `window.trackride`:
 //   ready             Promise, resolves once the core, the form and the worker pool are up
 //   getSetup()        the whole set-up (Setup schema, see src/setup.rs); setSetup(obj) replaces it
-//   lastReport()      the current or last study's StudyReport (plain object), or null
-//   lastReportJson()  the same report as JSON text, byte-identical to `trackride study --json`
+//   build             {version, build} of the running site (www/build.json), null until read
+//   lastReport()      the report on screen: the current or last study's StudyReport (plain
+//                     object), or one imported from a project file; null before either
+//   lastReportJson()  the current or last study's report as JSON text, byte-identical to
+//                     `trackride study --json` (null for an imported report)
 //   progress()        Study.progress() of the current or last study, or null
 //   runStatus()       "running" | "done" | "cancelled" | "failed" | null (no study yet)
 //   lastRunStats()    {status, wall_ms, evaluations, jobs} of the last study, or null
@@ -16,21 +19,35 @@
 //                     the workers' summed compute time
 //   injectFault(mode, times)  test hook: the next worker task crashes its worker ("die") or
 //                     fails ("throw"), `times` times in a row (2 = the retry fails too)
+//   killWorker()      test hook: terminates the busiest worker mid-job (the pool replaces it
+//                     and retries its job); the number of tasks it held, or null if none was busy
+//   wasmMemory()      Promise of {main, workers: [bytes per started worker]}: the byte size
+//                     of each wasm instance's memory (it grows in 64 KiB pages, never shrinks)
+//   weightPresets()   the user's saved weight presets
 import init, * as core from "./pkg/trackride.js";
 import { throttle } from "./dom.js";
 import { fmtCount, fmtDuration, fmtFixed } from "./format.js";
+import { Links } from "./links.js";
+import { Notices } from "./notices.js";
+import { registerServiceWorker } from "./offline.js";
 import { WorkerPool } from "./pool.js";
+import { Presets } from "./presets.js";
 import { PHASE_TEXT, ProgressView } from "./progress.js";
+import { ProjectFiles } from "./project.js";
 import { QuickCheck } from "./quick.js";
 import { Results } from "./results.js";
 import { getSetup, mountSetupForm, setSetup } from "./setup-form.js";
+import { Autosave, restoreSetup } from "./storage.js";
 import { StudyRun } from "./study-run.js";
 
 const POOL_SIZE = Math.max(1, Math.min(navigator.hardwareConcurrency || 2, 8));
 
 const $ = (id) => document.getElementById(id);
 
-/** Compiles the core once; the module goes to every worker, so none downloads or compiles it again. */
+/**
+ * Compiles the core once; the module goes to every worker, so none downloads or compiles it
+ * again. Returns the module and this thread's wasm memory.
+ */
 async function loadCore() {
   const url = new URL("./pkg/trackride_bg.wasm", import.meta.url);
   let module;
@@ -41,8 +58,8 @@ async function loadCore() {
     const res = await fetch(url);
     module = await WebAssembly.compile(await res.arrayBuffer());
   }
-  await init({ module_or_path: module });
-  return module;
+  const wasm = await init({ module_or_path: module });
+  return { module, memory: wasm.memory };
 }
 
 let form;
@@ -51,7 +68,16 @@ let results;
 let progressView;
 let quick;
 let current = null;
+/** A report from an imported project file, on screen until the next study starts. */
+let imported = null;
 let lastStats = null;
+let notices;
+let autosave;
+let links;
+let presets;
+let project;
+let mainMemory = null;
+let buildInfo = null;
 /** Measured particle evaluations per second and worker, for the cost estimate. */
 let rate = null;
 let rateKey = null;
@@ -112,11 +138,37 @@ const calibrate = throttle(async () => {
   }
 }, 800);
 
+/** The report the results show: the current or last study's, or an imported one. */
+function reportOnScreen() {
+  return current ? current.report() : imported;
+}
+
 function setRunning(running) {
   $("run-study").disabled = running || Boolean(form.error);
   $("cancel-study").disabled = !running;
   $("reset-setup").disabled = running;
   form.setDisabled(running);
+  presets.setBusy(running);
+  project.setBusy(running);
+  if (!running) {
+    project.refresh();
+    links.idle();
+  }
+}
+
+/** Puts a report from a project file on screen, as a finished study's would be. */
+function showImportedReport(report, fileName) {
+  current?.study.free();
+  current = null;
+  imported = report;
+  lastStats = null;
+  progressView.reset();
+  results.reset(report.setup);
+  const state = report.complete ? "complete" : report.cancelled ? "cancelled part way" : "partial";
+  const text = `Showing the report saved in “${fileName}” (${state}); running the study recomputes it.`;
+  results.render(report, text);
+  quick.setReport(report);
+  announce(text);
 }
 
 function statusFor(run, p) {
@@ -140,6 +192,7 @@ async function startRun() {
   const setup = getSetup();
   current?.study.free();
   current = null;
+  imported = null;
   let run;
   try {
     run = new StudyRun({ Study: core.Study, setup, pool });
@@ -196,16 +249,47 @@ function cancelRun() {
   if (current?.status === "running") current.cancel();
 }
 
+/**
+ * The set-up to start from: the autosaved one when it can be read, else the defaults; a
+ * share link in the address then applies over it. Nothing here can lose the user's work:
+ * an unreadable autosave is kept aside (storage.js) and a bad link changes nothing.
+ */
+function restoreState() {
+  const restored = restoreSetup(core);
+  if (restored.setup) {
+    setSetup(restored.setup);
+  } else if (restored.error) {
+    const { field, message } = restored.error;
+    notices.show("autosave", `The set-up saved in this browser could not be restored (${field}: ${message}). The page starts from the defaults; the stored copy was kept aside.`, { kind: "error" });
+  }
+  let lastValid = form.error ? form.defaults() : getSetup();
+  autosave = new Autosave(core, () => getSetup());
+  autosave.onFail = () =>
+    notices.show("autosave", "This browser does not allow the page to save here, so the set-up will not survive a reload; export a project file to keep it.", { kind: "error" });
+  form.onChange(({ error, setup }) => {
+    if (error) return;
+    lastValid = setup;
+    autosave.schedule(setup);
+  });
+  links = new Links({ core, form, notices, getBase: () => lastValid, isBusy: () => current?.status === "running", root: $("share") });
+  links.applyFromLocation();
+}
+
 async function main() {
-  const module = await loadCore();
+  const { module, memory } = await loadCore();
+  mainMemory = memory;
   $("loading")?.remove();
+  notices = new Notices($("notices"));
   form = mountSetupForm($("setup-form"), core, $("setup-problem"));
+  restoreState();
+  presets = new Presets($("presets-body"), { core, form, notices });
+  project = new ProjectFiles($("share"), { core, form, getReport: reportOnScreen, showReport: showImportedReport });
   pool = new WorkerPool({ size: POOL_SIZE, module });
   pool.onWorkers = (n) => ($("workers").textContent = `${n} of ${pool.size} worker${pool.size === 1 ? "" : "s"} running`);
   pool.ensure();
   progressView = new ProgressView($("progress"));
-  results = new Results($("results"));
-  quick = new QuickCheck($("quick-body"), { pool, getSetup, getReport: () => current?.report() ?? null, canRun: () => !form.error });
+  results = new Results($("results"), { table3: (r) => core.table3_csv(r), sweep: (r) => core.sweep_csv(r) });
+  quick = new QuickCheck($("quick-body"), { pool, getSetup, getReport: reportOnScreen, canRun: () => !form.error });
   form.onChange(({ error, info }) => {
     lastInfo = error ? null : info;
     updateCost();
@@ -219,12 +303,23 @@ async function main() {
   $("run-study").addEventListener("click", startRun);
   $("cancel-study").addEventListener("click", cancelRun);
   $("reset-setup").addEventListener("click", () => setSetup(form.defaults()));
+  for (const id of ["copy-weights-link", "copy-setup-link", "export-project", "import-project"]) $(id).disabled = false;
   setRunning(false);
   announce("Ready. Set up the vehicle and the road, then run the study.");
   fetch(new URL("./build.json", import.meta.url))
     .then((r) => (r.ok ? r.json() : null))
-    .then((b) => b && ($("build").textContent = `${b.version} (build ${b.build})`))
+    .then((b) => {
+      if (!b) return;
+      buildInfo = { version: String(b.version), build: String(b.build) };
+      $("build").textContent = `${buildInfo.version} (build ${buildInfo.build})`;
+    })
     .catch(() => {});
+  registerServiceWorker({
+    notices,
+    // Reloading loses nothing when no study ran and no report was imported in this visit.
+    canReload: () => current === null && imported === null,
+    beforeReload: () => autosave.flush(),
+  });
 }
 
 const ready = main().catch((e) => {
@@ -236,7 +331,10 @@ window.trackride = {
   ready,
   getSetup: () => getSetup(),
   setSetup: (obj) => setSetup(obj),
-  lastReport: () => current?.report() ?? null,
+  get build() {
+    return buildInfo;
+  },
+  lastReport: () => reportOnScreen(),
   lastReportJson: () => current?.reportJson() ?? null,
   progress: () => current?.progress() ?? null,
   runStatus: () => current?.status ?? null,
@@ -245,4 +343,7 @@ window.trackride = {
   workerCount: () => pool?.workerCount ?? 0,
   poolStats: () => ({ ...pool.stats }),
   injectFault: (mode, times = 1) => pool.injectFault(mode, times),
+  killWorker: () => pool.killWorker(),
+  wasmMemory: async () => ({ main: mainMemory?.buffer.byteLength ?? 0, workers: await pool.memory() }),
+  weightPresets: () => presets.list(),
 };

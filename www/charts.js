@@ -4,7 +4,7 @@
 // readout in the legend, resizing with the box, shared cursor and zoom for figures with a
 // sync key, and a PNG download. uPlot itself handles drawing and devicePixelRatio.
 import uPlot from "./vendor/uPlot.esm.js";
-import { h } from "./dom.js";
+import { downloadBlob, h } from "./dom.js";
 import { fmt } from "./format.js";
 
 export const ALLOC_COLORS = { baseline: "#6b7280", equal: "#1d4ed8", expert: "#c2410c" };
@@ -201,13 +201,7 @@ export class Chart {
       x += 18 * r + ctx.measureText(String(s.label)).width + 16 * r;
     });
     c.toBlob((blob) => {
-      if (!blob) return;
-      const url = URL.createObjectURL(blob);
-      const a = h("a", { href: url, download: `${this.fileName}.png`, class: "sr-only" });
-      document.body.append(a);
-      a.click();
-      a.remove();
-      setTimeout(() => URL.revokeObjectURL(url), 10_000);
+      if (blob) downloadBlob(blob, `${this.fileName}.png`);
     }, "image/png");
   }
 }

@@ -101,3 +101,24 @@ export class TaskQueue {
     }
   }
 }
+
+/**
+ * Saves `blob` as a file named `fileName` through a temporary Blob URL (no server round trip,
+ * works offline). The URL is revoked a little later: some browsers read it after click().
+ */
+export function downloadBlob(blob, fileName) {
+  const url = URL.createObjectURL(blob);
+  const a = h("a", { href: url, download: fileName, class: "sr-only" });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10_000);
+}
+
+/** Reads a user-chosen file as text, refusing anything over `maxBytes` before reading it. */
+export async function readFileText(file, maxBytes) {
+  if (file.size > maxBytes) {
+    throw { field: "file", message: `is too large: ${file.size} bytes; the limit is ${maxBytes} bytes` };
+  }
+  return file.text();
+}

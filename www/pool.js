@@ -6,6 +6,9 @@
 // and the task it was running is retried once on the fresh worker (the other tasks it held are
 // re-queued without penalty). A second failure of the same task rejects it with PoolError.
 // terminate() stops every worker at once (cancel); the pool re-spawns lazily on the next task.
+// Test hooks: injectFault() makes a task crash or fail inside its worker; killWorker()
+// terminates a busy worker from outside, mid-job; memory() asks each worker for the size of
+// its wasm memory.
 
 const DEPTH = 2;
 
@@ -35,6 +38,9 @@ export class WorkerPool {
   #setupKey = 0;
   #startFailures = 0;
   #fault = null;
+  #nextReq = 1;
+  /** Pending memory() answers by request id. */
+  #memoryReqs = new Map();
   /** Counters for tests and the status line. */
   stats = { dispatched: 0, completed: 0, respawned: 0, retried: 0, compute_ms: 0 };
   /** Called with the live worker count whenever it changes. */
@@ -87,6 +93,39 @@ export class WorkerPool {
     this.#fault = { mode, left: times, task: null };
   }
 
+  /**
+   * Test hook: terminates the busiest worker now, in the middle of its job, and handles it
+   * as a crashed worker (a terminated worker sends no event of its own). Returns the number
+   * of tasks it held, or null when no worker was busy.
+   */
+  killWorker() {
+    let victim = null;
+    for (const s of this.#slots) if (s.busy.length && (!victim || s.busy.length > victim.busy.length)) victim = s;
+    if (!victim) return null;
+    const tasks = victim.busy.length;
+    victim.worker.terminate();
+    this.#fail(victim, null, "the worker was terminated mid-job");
+    return tasks;
+  }
+
+  /**
+   * Each started worker's wasm memory size in bytes, in slot order. The answer comes after
+   * the tasks a worker already holds (it handles messages in order), so ask when idle.
+   */
+  memory() {
+    const asks = this.#slots
+      .filter((s) => s.ready)
+      .map(
+        (slot) =>
+          new Promise((resolve) => {
+            const req = this.#nextReq++;
+            this.#memoryReqs.set(req, { resolve, slot });
+            slot.worker.postMessage({ type: "memory", req });
+          }),
+      );
+    return Promise.all(asks);
+  }
+
   /** Stops every worker now; queued and running tasks reject with CancelledError. */
   terminate() {
     const slots = this.#slots;
@@ -94,12 +133,23 @@ export class WorkerPool {
     const cancelled = new CancelledError("cancelled");
     for (const slot of slots) {
       slot.worker.terminate();
+      this.#forgetMemoryReqs(slot);
       for (const t of slot.busy) t.reject(cancelled);
     }
     for (const t of this.#queue.splice(0)) t.reject(cancelled);
     this.#startFailures = 0;
     this.#fault = null;
     if (slots.length) this.#notify();
+  }
+
+  /** A worker that is gone answers its memory() asks with null. */
+  #forgetMemoryReqs(slot) {
+    for (const [req, ask] of this.#memoryReqs) {
+      if (ask.slot === slot) {
+        ask.resolve(null);
+        this.#memoryReqs.delete(req);
+      }
+    }
   }
 
   #enqueue(task, urgent) {
@@ -174,6 +224,11 @@ export class WorkerPool {
       this.#drain();
       return;
     }
+    if (data.type === "memory") {
+      this.#memoryReqs.get(data.req)?.resolve(data.bytes);
+      this.#memoryReqs.delete(data.req);
+      return;
+    }
     if (data.type === "fatal") {
       this.#fail(slot, null, `the worker could not start the core: ${data.message}`);
       return;
@@ -202,6 +257,7 @@ export class WorkerPool {
     if (at < 0) return;
     this.#slots.splice(at, 1);
     slot.worker.terminate();
+    this.#forgetMemoryReqs(slot);
     this.stats.respawned += 1;
     const tasks = slot.busy;
     culprit ??= tasks[0] ?? null;

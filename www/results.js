@@ -8,7 +8,7 @@
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
 import uPlot from "./vendor/uPlot.esm.js";
 import { ALLOC_COLORS, Chart, RUN_COLORS, axes, line, xSeries } from "./charts.js";
-import { h, replaceChildren, TaskQueue } from "./dom.js";
+import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
 import { fmt, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 
 const ALLOCS = ["baseline", "equal", "expert"];
@@ -32,10 +32,16 @@ export class Results {
   #report = null;
   #charts = {};
   #el = {};
+  #csv;
 
-  /** @param {HTMLElement} root the #results section; its sub-sections are filled here. */
-  constructor(root) {
+  /**
+   * @param {HTMLElement} root the #results section; its sub-sections are filled here.
+   * @param {{table3: (report) => string|null, sweep: (report) => string|null}} csv the core's
+   *   CSV writers (table3_csv, sweep_csv), for the download buttons.
+   */
+  constructor(root, csv) {
     this.root = root;
+    this.#csv = csv;
     this.#build();
   }
 
@@ -45,6 +51,7 @@ export class Results {
     this.#seen = {};
     this.#report = null;
     this.#el.status.textContent = "Running…";
+    this.#el.sweepCsv.disabled = true;
     this.#renderE0(null);
     this.#renderTable3(null);
     this.#renderAllocationTable(null, setup.vehicle.wheels.length);
@@ -87,6 +94,7 @@ export class Results {
     const modesKey = `${report.modes.baseline.length}-${Boolean(report.modes.equal)}-${Boolean(report.modes.expert)}`;
     if (sig("modes", modesKey)) this.#renderModes(report, report.baseline.ks.length + 3);
     const sweepLen = report.sweep ? report.sweep.length : -1;
+    this.#el.sweepCsv.disabled = !(sweepLen > 0);
     if (sig("sweep", sweepLen) && sweepLen > 0) {
       for (const road of ROADS) this.#queue.add(`sweep-${road}`, () => this.#drawSweep(report, road));
     }
@@ -116,7 +124,8 @@ export class Results {
     this.#el.table3 = h("div", { class: "table-wrap" });
     this.#el.copyStatus = h("span", { class: "note", "aria-live": "polite", id: "copy-status" });
     this.#el.copy = h("button", { type: "button", id: "copy-table3", disabled: true, onclick: () => this.#copyTable3() }, "Copy as TSV");
-    this.#section("res-table3", "Table 3: indexes before and after optimisation", this.#el.table3, h("div", { class: "row-actions" }, this.#el.copy, this.#el.copyStatus));
+    this.#el.table3Csv = h("button", { type: "button", id: "table3-csv", disabled: true, onclick: () => this.#downloadCsv("table3") }, "Download CSV");
+    this.#section("res-table3", "Table 3: indexes before and after optimisation", this.#el.table3, h("div", { class: "row-actions" }, this.#el.copy, this.#el.table3Csv, this.#el.copyStatus));
 
     this.#el.alloc = h("div", { class: "table-wrap" });
     const allocCharts = h("div", { class: "chart-grid two" });
@@ -170,7 +179,8 @@ export class Results {
     this.#section("res-modes", "Vibration modes", this.#el.modes);
 
     this.#el.sweep = h("div", {});
-    this.#section("res-sweep", "Speed sweep on the four GJB roads (Figures 8–11)", this.#el.sweep);
+    this.#el.sweepCsv = h("button", { type: "button", id: "sweep-csv", disabled: true, onclick: () => this.#downloadCsv("sweep") }, "Download sweep CSV");
+    this.#section("res-sweep", "Speed sweep on the four GJB roads (Figures 8–11)", h("div", { class: "row-actions" }, this.#el.sweepCsv), this.#el.sweep);
     this.#buildSweep(false);
 
     this.#renderE0(null);
@@ -282,7 +292,22 @@ export class Results {
       ),
     );
     this.#el.copy.disabled = !t;
+    this.#el.table3Csv.disabled = !t;
     this.#el.copyStatus.textContent = "";
+  }
+
+  /** Table 3 or the sweep as CSV, written by the core from the report on screen. */
+  #downloadCsv(which) {
+    const report = this.#report;
+    if (!report) return;
+    let text = null;
+    try {
+      text = this.#csv[which](report);
+    } catch {
+      text = null;
+    }
+    if (text === null || text === undefined) return;
+    downloadBlob(new Blob([text], { type: "text/csv" }), which === "table3" ? "trackride-table3.csv" : "trackride-sweep.csv");
   }
 
   async #copyTable3() {

@@ -3,6 +3,7 @@
 //   in:  {type: "init", module?}                     -> out {type: "ready"} | {type: "fatal", message}
 //   in:  {type: "job", task, job, setup?}            -> out {type: "done", task, output, ms}
 //   in:  {type: "simulate", task, setup, allocation, method} -> out {type: "done", task, output, ms}
+//   in:  {type: "memory", req}                       -> out {type: "memory", req, bytes}
 //   any task may carry `fault: "die" | "throw"` (test hook): crash the worker or fail the task
 //   failures: {type: "failed", task, error: {field, message}, internal}
 // `setup` rides along with a job only when the pool knows this worker has not seen it yet.
@@ -10,6 +11,8 @@ import init, { Runner, simulate } from "./pkg/trackride.js";
 
 let runner = null;
 let ready = null;
+/** The instance's linear memory: its size is what a long session must not keep growing. */
+let memory = null;
 
 // Errors from the core are {field, message}; anything else (a wasm trap, a bug) is internal
 // and worth a retry on a fresh worker.
@@ -49,11 +52,15 @@ self.onmessage = (ev) => {
   const msg = ev.data;
   if (msg.type === "init") {
     ready = init(msg.module ? { module_or_path: msg.module } : undefined).then(
-      () => postMessage({ type: "ready" }),
+      (wasm) => {
+        memory = wasm.memory;
+        postMessage({ type: "ready" });
+      },
       (e) => postMessage({ type: "fatal", message: String(e?.message ?? e) }),
     );
     return;
   }
   // Messages keep their order: every task waits on the same init promise.
-  ready.then(() => handle(msg));
+  if (msg.type === "memory") ready.then(() => postMessage({ type: "memory", req: msg.req, bytes: memory?.buffer.byteLength ?? 0 }));
+  else ready.then(() => handle(msg));
 };

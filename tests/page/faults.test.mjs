@@ -1,5 +1,7 @@
-// A worker that dies or fails is replaced and its job retried once, with the same report as
-// a clean run; a job that fails twice ends the run with a clear message and keeps what finished.
+// A worker that dies, fails (test hooks: injectFault "die" / "throw") or is terminated from
+// outside mid-study (killWorker) is replaced and its job retried once, with the same report as
+// a clean run, and the page stays responsive; a job that fails twice ends the run with a clear
+// message and keeps what finished.
 import assert from "node:assert/strict";
 import { test } from "node:test";
 import { assertNoErrors, openPage } from "./browser.mjs";
@@ -24,6 +26,47 @@ test("worker faults: replaced and retried once, then the run stops cleanly", asy
       assert.equal(await page.evaluate(() => window.trackride.workerCount()), await page.evaluate(() => window.trackride.poolSize()));
     });
   }
+
+  await t.test("a worker terminated mid-study is replaced, its job retried, same report; the page stays responsive", async (st) => {
+    const before = await page.evaluate(() => window.trackride.poolStats());
+    await page.click("#run-study");
+    // In the fused stage, the first frame a worker is busy: terminate it from outside, and
+    // meanwhile measure how late the page's timers fire (an unresponsive page fires late).
+    const { held, lagMs } = await page.evaluate(
+      () =>
+        new Promise((resolve, reject) => {
+          let lagMs = 0;
+          let last = performance.now();
+          const timer = setInterval(() => {
+            const now = performance.now();
+            lagMs = Math.max(lagMs, now - last - 20);
+            last = now;
+          }, 20);
+          let held = null;
+          const t0 = performance.now();
+          const tick = () => {
+            if (held === null && window.trackride.progress()?.phase === "fused") held = window.trackride.killWorker();
+            if (window.trackride.runStatus() !== "running") {
+              clearInterval(timer);
+              if (held === null) reject(new Error("no worker was busy in the fused stage"));
+              else resolve({ held, lagMs });
+            } else if (performance.now() - t0 > 60_000) reject(new Error("the study did not end"));
+            else requestAnimationFrame(tick);
+          };
+          tick();
+        }),
+    );
+    assert.ok(held >= 1, `the terminated worker held ${held} tasks`);
+    assert.equal(await page.evaluate(() => window.trackride.runStatus()), "done");
+    const after = await page.evaluate(() => window.trackride.poolStats());
+    assert.equal(after.respawned - before.respawned, 1);
+    assert.equal(after.retried - before.retried, 1);
+    assert.equal(await page.evaluate(() => window.trackride.lastReportJson()), clean);
+    assert.equal(await page.evaluate(() => window.trackride.workerCount()), await page.evaluate(() => window.trackride.poolSize()));
+    assert.equal(page.workers().length, await page.evaluate(() => window.trackride.poolSize()), "the terminated worker is gone");
+    st.diagnostic(`timer lag during the faulted run: ${lagMs.toFixed(0)} ms`);
+    assert.ok(lagMs < 500, `the page's timers ran up to ${lagMs.toFixed(0)} ms late during the run`);
+  });
 
   await t.test("a job that fails twice ends the run and keeps the finished searches", async () => {
     await setBudget(page, { particles: 20, iterations: 100 });

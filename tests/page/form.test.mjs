@@ -72,7 +72,8 @@ test("the set-up form", async (t) => {
     await page.fill("#f-weights-expert_table-5-2", "0");
     await page.fill("#f-weights-expert_table-5-3", "0");
     await page.fill("#f-weights-expert_table-5-4", "0");
-    await page.waitForFunction(() => document.querySelector("table.experts tfoot td.num").textContent === "0.425");
+    // The row updates after each input's validation: wait for the last of the five.
+    await page.waitForFunction(() => [...document.querySelectorAll("table.experts tfoot td.num")].map((td) => td.textContent).join() === "0.425,0.118,0.128,0.278,0.050");
     assert.deepEqual(await mean(), ["0.425", "0.118", "0.128", "0.278", "0.050"]);
     await page.click('[aria-label="Remove expert 6"]');
     await page.waitForFunction(() => document.querySelector("table.experts tfoot td.num").textContent === "0.310");

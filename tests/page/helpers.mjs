@@ -112,3 +112,46 @@ export async function chartInk(page) {
     }),
   );
 }
+
+/**
+ * Runs `action()` (a click) and returns the file it downloads: {name, text, path}, where
+ * `path` is a copy under its suggested name (for setInputFiles), removed with the process.
+ */
+export async function download(page, action) {
+  const [d] = await Promise.all([page.waitForEvent("download"), action()]);
+  const dir = mkdtempSync(path.join(tmpdir(), "trackride-download-"));
+  process.once("exit", () => rmSync(dir, { recursive: true, force: true }));
+  const file = path.join(dir, d.suggestedFilename());
+  await d.saveAs(file);
+  return { name: d.suggestedFilename(), text: readFileSync(file, "utf8"), path: file };
+}
+
+/**
+ * Polls `fn(arg)` in the page until it returns a truthy value, across reloads and
+ * navigations the page makes by itself (waitForFunction gives up when the page navigates).
+ */
+export async function eventually(page, fn, arg, { timeout = 30_000, interval = 100 } = {}) {
+  const t0 = Date.now();
+  let last;
+  while (Date.now() - t0 < timeout) {
+    try {
+      last = await page.evaluate(fn, arg);
+      if (last) return last;
+    } catch (e) {
+      last = e;
+    }
+    await new Promise((r) => setTimeout(r, interval));
+  }
+  throw new Error(`eventually: timed out after ${timeout} ms (last: ${last?.message ?? JSON.stringify(last)})`);
+}
+
+/** Waits until a service worker controls the page and is activated (it then serves offline). */
+export async function swControls(page) {
+  await page.evaluate(async () => {
+    await navigator.serviceWorker.ready;
+    if (!navigator.serviceWorker.controller) {
+      await new Promise((r) => navigator.serviceWorker.addEventListener("controllerchange", r, { once: true }));
+    }
+  });
+  await page.waitForFunction(() => navigator.serviceWorker.controller?.state === "activated");
+}
