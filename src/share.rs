@@ -1665,3 +1665,31 @@ impl<'de> de::VariantAccess<'de> for EnumDe<'de, '_> {
         self.with_value(|d| de::Deserializer::deserialize_map(d, visitor))
     }
 }
+
+/// Reads a setup from JSON text as strictly as a link does (exact lengths, no unknown keys,
+/// integers where integers go, exact floats), then validates it. Field names are those of
+/// `Setup::validate` (`vehicle.wheels[3].mass_kg`), so the page can show them beside inputs.
+pub fn decode_setup_json(text: &str) -> Result<Setup, InputError> {
+    let unprefix = |e: InputError| {
+        let field = match e.field.strip_prefix("setup.") {
+            Some(rest) => rest.to_string(),
+            None => e.field,
+        };
+        InputError::new(field, e.message)
+    };
+    if text.len() > MAX_SETUP_JSON_BYTES {
+        return Err(InputError::new(
+            "setup",
+            format!("the setup is larger than the limit of {MAX_SETUP_JSON_BYTES} bytes"),
+        ));
+    }
+    let tree = json::parse(text, MAX_JSON_DEPTH).map_err(|e| {
+        InputError::new(
+            "setup",
+            format!("not valid JSON: {} at byte {}", e.what, e.pos),
+        )
+    })?;
+    let setup: Setup = from_tree(&tree, "setup", false).map_err(unprefix)?;
+    setup.validate()?;
+    Ok(setup)
+}

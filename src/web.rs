@@ -34,10 +34,13 @@ fn from_js<T: serde::de::DeserializeOwned>(value: JsValue, what: &str) -> Result
     serde_wasm_bindgen::from_value(value).map_err(|e| err(what, &e.to_string()))
 }
 
+/// Setups go through JSON text and the share module's strict reader: serde-wasm-bindgen
+/// would quietly take the first five entries of a six-entry weight list.
 fn setup_from(value: JsValue) -> Result<Setup, JsValue> {
-    let setup: Setup = from_js(value, "setup")?;
-    setup.validate().map_err(|e| input_error(&e))?;
-    Ok(setup)
+    let text: String = js_sys::JSON::stringify(&value)
+        .map_err(|_| err("setup", "is not representable as JSON"))?
+        .into();
+    crate::share::decode_setup_json(&text).map_err(|e| input_error(&e))
 }
 
 /// The embedded default setup: paper Table 5 vehicle, Gobi at 50 km/h, SPEC defaults.
@@ -231,7 +234,11 @@ pub fn decode_link(fragment: &str, base: JsValue) -> Result<JsValue, JsValue> {
         had_weights: bool,
         had_expert_table: bool,
     }
-    let (had_setup, had_weights, had_expert_table) = (f.setup.is_some(), f.weights.is_some(), f.expert_table.is_some());
+    let (had_setup, had_weights, had_expert_table) = (
+        f.setup.is_some(),
+        f.weights.is_some(),
+        f.expert_table.is_some(),
+    );
     let setup = f.apply_to(&base).map_err(|e| input_error(&e))?;
     to_js(&Decoded {
         setup,

@@ -1678,3 +1678,23 @@ fn csv_is_none_without_table3_or_sweep() {
         "road,speed_kmh,allocation,PI1,PI2,PI3,PI4,PI5,violation\r\n"
     );
 }
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn setup_json_is_read_strictly_with_validation_field_names() {
+    use trackride::share::decode_setup_json;
+    let ok = serde_json::to_string(&trackride::setup::Setup::default()).unwrap();
+    assert_eq!(
+        decode_setup_json(&ok).unwrap(),
+        trackride::setup::Setup::default()
+    );
+    let six = ok.replace("\"custom\":null", "\"custom\":[0.2,0.2,0.2,0.2,0.2,0.2]");
+    assert_ne!(six, ok);
+    assert_eq!(decode_setup_json(&six).unwrap_err().field, "weights.custom");
+    let bad_mass = ok.replacen("\"body_mass_kg\":24500.0", "\"body_mass_kg\":-1.0", 1);
+    assert_ne!(bad_mass, ok);
+    assert_eq!(
+        decode_setup_json(&bad_mass).unwrap_err().field,
+        "vehicle.body_mass_kg"
+    );
+}
