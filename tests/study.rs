@@ -1,5 +1,8 @@
 //! The optimiser and the study on the paper's case, at a small budget. Runs in both suites.
 
+// Index loops mirror the per-index definitions of Table 3.
+#![allow(clippy::needless_range_loop)]
+
 #[cfg(target_arch = "wasm32")]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
 
