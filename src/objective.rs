@@ -46,6 +46,17 @@ pub fn normalise(field: &str, w: &[f64; 5]) -> Result<WeightVector, InputError> 
             "the weights are all zero: at least one must be positive",
         ));
     }
+    // Finite weights can still overflow their sum (five of 1e308), and dividing by an
+    // infinite sum would make every weight 0: scale by the largest one first.
+    if !sum.is_finite() {
+        let max = w.iter().fold(0.0f64, |m, &x| m.max(x));
+        let scaled = w.map(|x| x / max);
+        let sum: f64 = scaled.iter().sum();
+        return Ok(WeightVector {
+            w: scaled.map(|x| x / sum),
+            normalised: true,
+        });
+    }
     let normalised = (sum - 1.0).abs() > 1e-9;
     Ok(WeightVector {
         w: if normalised { w.map(|x| x / sum) } else { *w },

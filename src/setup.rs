@@ -76,8 +76,11 @@ impl Setup {
             ));
         }
         self.vehicle.validate()?;
+        // The study runs both evaluators on its main conditions (the optimiser the steady
+        // one, the response histories the time-domain one).
         self.conditions
-            .validate(&self.vehicle)
+            .validate_steady(&self.vehicle)
+            .and_then(|()| self.conditions.validate(&self.vehicle))
             .map_err(|e| e.within("conditions"))?;
         self.constraints.validate()?;
         self.design.validate(&self.vehicle)?;
@@ -93,7 +96,8 @@ impl Setup {
         for (i, &v) in speeds.iter().enumerate() {
             let mut c = self.conditions.clone();
             c.speed_kmh = v;
-            c.validate(&self.vehicle).map_err(|e| {
+            // Sweep points are steady-state evaluations only: no time-step limit.
+            c.validate_steady(&self.vehicle).map_err(|e| {
                 InputError::new(format!("study.sweep_speeds_kmh[{}]", i + 1), e.message)
             })?;
         }

@@ -371,6 +371,17 @@ impl StudyDriver {
         let ev = Evaluator::new(&setup.vehicle, &setup.conditions, &setup.constraints)?;
         let base_alloc = setup.design.baseline(&setup.vehicle);
         let bi = ev.evaluate(&base_alloc)?;
+        // A flat road (a custom spectrum of zero amplitude) moves nothing: every index but PI5
+        // is 0 for every allocation, so e0_j = 0 and D_j = (e_j − e0_j)/e0_j is 0/0.
+        if !bi.pi[..4].iter().all(|&p| p > 0.0) {
+            return Err(InputError::new(
+                "conditions.road.spectrum",
+                format!(
+                    "the road gives the vehicle no motion to optimise (baseline PI1..PI4 = {:?}): a study needs a road with some roughness",
+                    &bi.pi[..4]
+                ),
+            ));
+        }
         let baseline = Baseline {
             pi: bi.pi,
             ks: base_alloc.ks_n_per_m.clone(),

@@ -337,8 +337,9 @@ case! {
         assert_eq!(ev.evaluate(&a).unwrap_err().field, "allocation.ks_n_per_m");
         let bad_speed = Conditions { speed_kmh: 0.0, ..Conditions::default() };
         assert_eq!(refused(&ok, &bad_speed).field, "speed_kmh");
+        // The time-step limit binds the time-domain run; the steady evaluator takes no steps.
         let huge = Conditions { min_window_s: 600.0, time_step_s: 1e-5, ..Conditions::default() };
-        let err = refused(&ok, &huge);
+        let err = time::simulate(&ok, &Allocation::baseline(&ok), &huge, None, 0).unwrap_err();
         assert!(err.message.contains("the limit is 2000000"), "{err}");
         let no_band = Conditions {
             road: RoadSetup { n_hi_cycles_per_m: 0.01, ..RoadSetup::default() },

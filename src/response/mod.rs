@@ -19,7 +19,14 @@ use serde::{Deserialize, Serialize};
 
 /// Most time steps a time-domain run may take (about 33 minutes of driving at 1 ms): refuses
 /// a setup that would freeze a page or exhaust memory, e.g. a 10-minute window at 0.1 ms.
+/// Only the time-domain run is bound by it: the steady evaluator does not step in time.
 pub const MAX_TIME_STEPS: usize = 2_000_000;
+
+/// Most complex samples the per-wheel signal buffers of one evaluation may hold (256 MB):
+/// the steady evaluator's maxima grid (one period per wheel plus the window's carrier) and
+/// the time-domain run's road synthesis (one period per wheel). A narrow band makes the road
+/// period, and so these buffers, long; this refuses such a setup before allocating them.
+pub const MAX_SIGNAL_SAMPLES: usize = 16_000_000;
 
 /// Where and how fast the vehicle drives, and how the time window is laid out.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,7 +63,56 @@ impl Default for Conditions {
 pub const MAX_SEED: u64 = u32::MAX as u64;
 
 impl Conditions {
+    /// Validation for a time-domain run (`simulate`): the ranges, then the time-step and
+    /// road-synthesis bounds of [`time::simulate`]. A study runs both evaluators on its main
+    /// conditions, so [`crate::setup::Setup::validate`] applies this and [`Self::validate_steady`].
     pub fn validate(&self, vehicle: &Vehicle) -> Result<(), InputError> {
+        self.validate_ranges()?;
+        let w = Window::new(self, vehicle);
+        let steps = w.time_steps();
+        if steps > MAX_TIME_STEPS {
+            return Err(InputError::new(
+                "time_step_s",
+                format!(
+                    "this setup needs {steps} time steps (window, settling and fade-in at this speed and step); the limit is {MAX_TIME_STEPS}: lengthen time_step_s or shorten min_window_s"
+                ),
+            ));
+        }
+        let samples = w
+            .time_samples_per_period
+            .saturating_mul(vehicle.wheel_count() + 1);
+        if samples > MAX_SIGNAL_SAMPLES {
+            return Err(InputError::new(
+                "time_step_s",
+                format!(
+                    "the time-domain road synthesis needs {samples} samples (a road period of {:.0} s at this step, for every wheel); the limit is {MAX_SIGNAL_SAMPLES}: lengthen time_step_s, use fewer road.harmonics or a wider band",
+                    w.period_s
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Validation for the steady evaluator (`evaluate`, what the optimiser calls): the ranges
+    /// and the size of its maxima grid. The time step plays no part in it, so the time-step
+    /// limit does not apply (a 0.1 ms step at 1 km/h is refused by `simulate` only).
+    pub fn validate_steady(&self, vehicle: &Vehicle) -> Result<(), InputError> {
+        self.validate_ranges()?;
+        let w = Window::new(self, vehicle);
+        let per_period = steady::samples_per_period(&self.road);
+        let samples = per_period.saturating_mul(w.periods.saturating_add(vehicle.wheel_count()));
+        if samples > MAX_SIGNAL_SAMPLES {
+            return Err(InputError::new(
+                "road.harmonics",
+                format!(
+                    "the steady-state maxima need {samples} samples ({per_period} per road period, for the window and every wheel); the limit is {MAX_SIGNAL_SAMPLES}: use fewer road.harmonics, a wider band or a shorter min_window_s"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_ranges(&self) -> Result<(), InputError> {
         self.road.validate()?;
         check_range("speed_kmh", self.speed_kmh, 1.0, 150.0, "km/h")?;
         if self.seed > MAX_SEED {
@@ -72,15 +128,6 @@ impl Conditions {
         check_range("min_window_s", self.min_window_s, 1.0, 600.0, "s")?;
         check_range("fade_m", self.fade_m, 0.0, 100.0, "m")?;
         check_range("settle_s", self.settle_s, 0.0, 60.0, "s")?;
-        let steps = Window::new(self, vehicle).time_steps();
-        if steps > MAX_TIME_STEPS {
-            return Err(InputError::new(
-                "time_step_s",
-                format!(
-                    "this setup needs {steps} time steps (window, settling and fade-in at this speed and step); the limit is {MAX_TIME_STEPS}: lengthen time_step_s or shorten min_window_s"
-                ),
-            ));
-        }
         Ok(())
     }
 
@@ -236,7 +283,7 @@ impl Evaluator {
         constraints: &Constraints,
     ) -> Result<Evaluator, InputError> {
         vehicle.validate()?;
-        conditions.validate(vehicle)?;
+        conditions.validate_steady(vehicle)?;
         constraints.validate()?;
         Ok(Evaluator {
             vehicle: vehicle.clone(),
@@ -254,14 +301,31 @@ impl Evaluator {
         &self.plan
     }
 
-    fn model(&self, alloc: &Allocation) -> Result<Model, InputError> {
-        Model::new(&self.vehicle, alloc)
+    /// The model and its static wheel loads. The model is linear about a state where every
+    /// wheel presses on the road: if the body would lift a wheel off under this allocation (a
+    /// load ≤ 0, e.g. a centre of mass far from the stiffness centre), PI5 = (σ + W1)/W1 and
+    /// every response would be meaningless, so the allocation is refused instead.
+    fn model(&self, alloc: &Allocation) -> Result<(Model, Vec<f64>), InputError> {
+        let model = Model::new(&self.vehicle, alloc)?;
+        let loads = model.static_loads_n();
+        // `is_nan` too: a singular stiffness matrix must not pass as a load.
+        if let Some(i) = loads.iter().position(|&w| w <= 0.0 || w.is_nan()) {
+            return Err(InputError::new(
+                "allocation",
+                format!(
+                    "wheel {} would carry no static load ({:.1} N) with this allocation: the body lifts it off the road, so the linear model does not apply (check the wheel positions against the centre of mass, or narrow the stiffness bounds)",
+                    i + 1,
+                    loads[i]
+                ),
+            ));
+        }
+        Ok((model, loads))
     }
 
     /// Steady-state indexes: what the optimiser minimises.
     pub fn evaluate(&self, alloc: &Allocation) -> Result<Indexes, InputError> {
-        let model = self.model(alloc)?;
-        let w1 = model.static_loads_n()[0];
+        let (_, loads) = self.model(alloc)?;
+        let w1 = loads[0];
         let s = self
             .plan
             .evaluate(&self.vehicle, alloc, self.constraints.travel_limit_m);
@@ -279,8 +343,8 @@ impl Evaluator {
         alloc: &Allocation,
         keep_every: usize,
     ) -> Result<(Indexes, time::TimeResult), InputError> {
-        let model = self.model(alloc)?;
-        let w1 = model.static_loads_n()[0];
+        let (_, loads) = self.model(alloc)?;
+        let w1 = loads[0];
         let r = time::simulate(
             &self.vehicle,
             alloc,
@@ -295,14 +359,14 @@ impl Evaluator {
     }
 
     pub fn report(&self, alloc: &Allocation, method: Method) -> Result<Report, InputError> {
-        let model = self.model(alloc)?;
+        let (model, static_load) = self.model(alloc)?;
         let indexes = match method {
             Method::Steady => self.evaluate(alloc)?,
             Method::Time => self.simulate(alloc, 0)?.0,
         };
         Ok(Report {
             indexes,
-            static_load: model.static_loads_n(),
+            static_load,
             modes: model.modes(),
             method,
         })
