@@ -145,7 +145,12 @@ impl Synthesis {
                 let mut t = 0;
                 let dt = j * tw % self.n;
                 for r in 1..p {
-                    t = (t + dt) % self.n;
+                    // t = r·dt mod n, kept in range by subtraction: a division per term
+                    // would cost more than the butterfly itself.
+                    t += dt;
+                    if t >= self.n {
+                        t -= self.n;
+                    }
                     acc += out[r * q + k] * self.twiddle[t];
                 }
                 dest[j] = acc;

@@ -256,6 +256,9 @@ fn gemv_acc(a: &[f64], rows: usize, x: &[f64], y: &mut [f64]) {
     gemv_body(a, rows, x, y)
 }
 
+/// Steps between exact recomputations of the road carrier.
+const CARRIER_RESYNC: usize = 32;
+
 /// Road samples of every wheel on the step grid, and q̇ of wheel 1 when tyre damping needs it.
 struct RoadSamples {
     periodic: Vec<Vec<Complex64>>,
@@ -263,6 +266,10 @@ struct RoadSamples {
     delays_m: Vec<f64>,
     ratio: f64,
     samples: usize,
+    carrier: Complex64,
+    carrier_at: usize,
+    /// The carrier's turn over one step.
+    rotor: Complex64,
     speed: f64,
     dt: f64,
     fade_m: f64,
@@ -301,6 +308,14 @@ impl RoadSamples {
             delays_m,
             ratio: road.n_cycles_per_m[0] / road.dn_cycles_per_m,
             samples: m,
+            carrier: Complex64::new(1.0, 0.0),
+            carrier_at: usize::MAX,
+            rotor: {
+                let (s, c) = libm::sincos(
+                    2.0 * PI * road.n_cycles_per_m[0] / road.dn_cycles_per_m / m as f64,
+                );
+                Complex64::new(c, s)
+            },
             speed: v,
             dt: w.time_step_s(),
             fade_m,
@@ -308,12 +323,23 @@ impl RoadSamples {
     }
 
     /// Fills `q` with every wheel's input at step j; returns q̇_1.
-    fn at(&self, j: usize, q: &mut [f64]) -> f64 {
-        let phase = 2.0 * PI * self.ratio * (j as f64 / self.samples as f64);
-        let c = {
+    /// The carrier `e^{iω_0 t_j}`: exact every [`CARRIER_RESYNC`] steps, rotated by one step
+    /// in between (a complex multiply instead of a sine and a cosine; the drift between
+    /// resyncs stays near 1e-15).
+    fn carrier(&mut self, j: usize) -> Complex64 {
+        if j % CARRIER_RESYNC == 0 || j != self.carrier_at + 1 {
+            let phase = 2.0 * PI * self.ratio * (j as f64 / self.samples as f64);
             let (s, c) = libm::sincos(phase);
-            Complex64::new(c, s)
-        };
+            self.carrier = Complex64::new(c, s);
+        } else {
+            self.carrier *= self.rotor;
+        }
+        self.carrier_at = j;
+        self.carrier
+    }
+
+    fn at(&mut self, j: usize, q: &mut [f64]) -> f64 {
+        let c = self.carrier(j);
         let idx = j % self.samples;
         let t = j as f64 * self.dt;
         for (i, qi) in q.iter_mut().enumerate() {
@@ -346,7 +372,7 @@ fn run(
     let n = model.vehicle.wheel_count();
     let dt = w.time_step_s();
     let sys = discretise(model, dt);
-    let samples = RoadSamples::new(road, &model.vehicle, w, conditions.fade_m);
+    let mut samples = RoadSamples::new(road, &model.vehicle, w, conditions.fade_m);
     let first = w.first_sample(w.time_samples_per_period);
     let total = w.time_steps();
     let ns = sys.ns;
