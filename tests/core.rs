@@ -17,14 +17,8 @@ use trackride::response::{time, Conditions, Evaluator};
 use trackride::road::{GjbRoad, IsoClass, Road, RoadSetup, Spectrum};
 use trackride::vehicle::{Allocation, Vehicle, Wheel};
 
-macro_rules! case {
-    ($(#[$m:meta])* fn $name:ident() $body:block) => {
-        $(#[$m])*
-        #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-        #[cfg_attr(not(target_arch = "wasm32"), test)]
-        fn $name() $body
-    };
-}
+#[macro_use]
+mod common;
 
 /// The error of a setup that must be refused (the evaluator itself is too big to print).
 fn refused(v: &Vehicle, c: &Conditions) -> trackride::InputError {

@@ -20,6 +20,8 @@ use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::OnceLock;
+mod common;
+use common::tiny_setup;
 use trackride::setup::Setup;
 use trackride::share::{
     decode_fragment, decode_project, decode_setup_json, encode_fragment, encode_project,
@@ -135,18 +137,6 @@ fn every_target(text: &str) {
 // ---------------------------------------------------------------------------------------------
 // Seeds: valid inputs to mutate
 // ---------------------------------------------------------------------------------------------
-
-fn tiny_setup() -> Setup {
-    let mut s = Setup::default();
-    s.pso.particles = 4;
-    s.pso.max_iterations = 3;
-    s.conditions.road.harmonics = 40;
-    s.conditions.min_window_s = 5.0;
-    s.study.sweep = true;
-    s.study.sweep_speeds_kmh = vec![40.0];
-    s.study.history_points = 20;
-    s
-}
 
 fn tiny_report() -> &'static StudyReport {
     static REPORT: OnceLock<StudyReport> = OnceLock::new();

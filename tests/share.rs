@@ -13,6 +13,8 @@ use base64::engine::general_purpose::URL_SAFE_NO_PAD;
 use base64::Engine;
 use serde_json::{json, Value};
 use std::sync::OnceLock;
+mod common;
+use common::tiny_setup;
 use trackride::indexes::Constraints;
 use trackride::objective::{Mode, Weights, MAX_EXPERTS, PAPER_EXPERTS};
 use trackride::pso::PsoSettings;
@@ -227,19 +229,6 @@ fn assert_project_refused(text: &str, field: &str, words: &[&str]) {
             }
         }
     }
-}
-
-/// A setup small enough to study in a test: particles 4, iterations 3, one sweep speed.
-fn tiny_setup() -> Setup {
-    let mut s = Setup::default();
-    s.pso.particles = 4;
-    s.pso.max_iterations = 3;
-    s.conditions.road.harmonics = 40;
-    s.conditions.min_window_s = 5.0;
-    s.study.sweep = true;
-    s.study.sweep_speeds_kmh = vec![40.0];
-    s.study.history_points = 20;
-    s
 }
 
 #[cfg(not(target_arch = "wasm32"))]

@@ -12,14 +12,8 @@ use trackride::setup::Setup;
 use trackride::study::{run_serial, StudyReport, Table3};
 use trackride::vehicle::Vehicle;
 
-macro_rules! case {
-    ($(#[$m:meta])* fn $name:ident() $body:block) => {
-        $(#[$m])*
-        #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
-        #[cfg_attr(not(target_arch = "wasm32"), test)]
-        fn $name() $body
-    };
-}
+#[macro_use]
+mod common;
 
 fn small_study(mode: Mode, seed: u64) -> StudyReport {
     let mut s = Setup::default();

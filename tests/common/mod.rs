@@ -1,0 +1,27 @@
+//! Pieces shared by several test crates. Each crate uses only some of them.
+#![allow(dead_code, unused_macros)]
+
+use trackride::setup::Setup;
+
+/// A test case for both suites: `#[test]` natively, `#[wasm_bindgen_test]` in the browser.
+macro_rules! case {
+    ($(#[$m:meta])* fn $name:ident() $body:block) => {
+        $(#[$m])*
+        #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+        #[cfg_attr(not(target_arch = "wasm32"), test)]
+        fn $name() $body
+    };
+}
+
+/// A setup small enough to study in a test: particles 4, iterations 3, one sweep speed.
+pub fn tiny_setup() -> Setup {
+    let mut s = Setup::default();
+    s.pso.particles = 4;
+    s.pso.max_iterations = 3;
+    s.conditions.road.harmonics = 40;
+    s.conditions.min_window_s = 5.0;
+    s.study.sweep = true;
+    s.study.sweep_speeds_kmh = vec![40.0];
+    s.study.history_points = 20;
+    s
+}
