@@ -158,12 +158,14 @@ fn accepted_flags(command: &str) -> Vec<String> {
         "study" => flags_in_source(&cli_source("study.rs")),
         "front" => {
             // The front's own flags, then the study set-up flags it passes on, less the
-            // two it refuses (a front has no weights and no sweep).
+            // ones it refuses (a front has no weights, no sweep and no ride metrics).
             let mut v = flags_in_source(&cli_source("front.rs"));
             v.extend(
                 flags_in_source(&cli_source("study.rs"))
                     .into_iter()
-                    .filter(|f| f != "--weights" && f != "--sweep"),
+                    .filter(|f| {
+                        !["--weights", "--sweep", "--extra", "--limit"].contains(&f.as_str())
+                    }),
             );
             v
         }

@@ -97,6 +97,7 @@ fn changed_setup() -> Setup {
     s.constraints = Constraints {
         front_wheel_rule: false,
         travel_limit_m: Some(0.085 + 1e-12),
+        ride_limits: Vec::new(),
     };
     s.design.mode = Mode::Free;
     s.design.ks_bounds_n_per_m = [9.0e4 + 1.0 / 3.0, 3.0e5 + 0.1];
@@ -936,10 +937,10 @@ case! {
             &["finite number ≥ 0"],
         );
         let s = Setup {
-            version: 2,
+            version: trackride::setup::SETUP_VERSION + 1,
             ..Setup::default()
         };
-        assert_refused(&encode_setup(&s), "setup.version", &["setup version 1"]);
+        assert_refused(&encode_setup(&s), "setup.version", &["setup versions 1 to"]);
         // NaN is written as null by serde_json, and null is not a number.
         let mut s = Setup::default();
         s.vehicle.body_mass_kg = f64::NAN;

@@ -48,6 +48,7 @@ import { Presets } from "./presets.js";
 import { PHASE_TEXT, ProgressView } from "./progress.js";
 import { ProjectFiles } from "./project.js";
 import { QuickCheck } from "./quick.js";
+import { RidePanel } from "./ride.js";
 import { Results } from "./results.js";
 import { getSetup, mountSetupForm, setSetup } from "./setup-form.js";
 import { Autosave, restoreSetup } from "./storage.js";
@@ -81,6 +82,8 @@ let driver;
 let results;
 let progressView;
 let quick;
+/** The ride-limit table and the obstacle chart (ride.js). */
+let ride;
 let current = null;
 /** A report from an imported project file, on screen until the next study starts. */
 let imported = null;
@@ -188,6 +191,7 @@ function showImportedReport(report, fileName) {
   const text = `Showing the report saved in “${fileName}” (${state}); running the study recomputes it.`;
   results.render(report, text);
   quick.setReport(report);
+  ride.setReport(report);
   announce(text);
 }
 
@@ -227,6 +231,7 @@ async function startRun() {
     const { report } = run.lastSnapshot;
     results.render(report, statusFor(run, run.lastProgress));
     quick.setReport(report);
+  ride.setReport(report);
     stateChanged();
   };
   const refresh = () => {
@@ -310,6 +315,7 @@ async function main() {
   quick = new QuickCheck($("quick-body"), { pool, getSetup, getReport: reportOnScreen, canRun: () => !form.error });
   // No empty dashes: the baseline's indexes, static loads and modes are there on load.
   quick.refresh(getSetup());
+  ride = new RidePanel($("ride-body"), { pool });
   form.onChange(({ error, info }) => {
     stateChanged();
     lastInfo = error ? null : info;

@@ -10,6 +10,7 @@ import { budgets } from "./budgets.js";
 import { h, replaceChildren } from "./dom.js";
 import { BudgetExceeded, describe } from "./errors.js";
 import { fmt, fmtFixed, INDEX_NAMES, INDEX_UNITS } from "./format.js";
+import { rideRows } from "./ride.js";
 
 /** Modes the check lists (the results' mode table lists them all after a study). */
 const MODES_SHOWN = 6;
@@ -150,6 +151,7 @@ export class QuickCheck {
       h("tr", {}, h("th", { scope: "row" }, "constraint violation"), h("td", { class: "num" }, ix ? fmt(ix.violation) : "–"), h("td", {}, "m")),
       h("tr", {}, h("th", { scope: "row" }, "travel-limit hits (all wheels)"), h("td", { class: "num" }, ix ? String(ix.limit_hits.reduce((a, b) => a + b, 0)) : "–"), h("td", {}, "")),
     );
+    rows.push(...rideRows(r?.ride ?? null, r?.comfort_label ?? ""));
     const loads = h("tbody");
     const wheels = r ? r.static_load.length : 12;
     for (let i = 0; i < wheels; i += LOADS_PER_ROW) {

@@ -185,7 +185,15 @@ fn flags(command: &str) -> Vec<Flag> {
             v.extend([
                 flag(
                     "--weights W",
-                    "the second fused run's weights: expert (the paper's expert table; default), equal, or W1,..,W5 (5 numbers ≥ 0, not all 0, normalised to sum 1)",
+                    "the second fused run's weights: expert (the paper's expert table; default), equal, or W1,..,W5 then one per --extra index (5 + m numbers ≥ 0, not all 0, normalised to sum 1)",
+                ),
+                flag(
+                    "--extra LIST",
+                    "ride metrics added to the five indexes, comma-separated: aw (ISO 2631 weighted seat acceleration, m/s²) and/or power (absorbed power, W); each gets its own single-index run and a term in the fused objective",
+                ),
+                flag(
+                    "--limit M=V",
+                    "a ride limit at the study's road and speed, power=W or aw=m/s² (repeatable); a design above it counts as violating the constraints",
                 ),
                 flag(
                     "--sweep",

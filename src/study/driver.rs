@@ -4,13 +4,16 @@
 use super::job::{Job, JobOutput, Responses, Task};
 use super::report::{
     Baseline, Certificate, ConditionReport, DutyReport, ModalSet, Optimum, Repair, ResponseSet,
-    RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, SPREAD_WARNING_PERCENT,
+    RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
+    SPREAD_WARNING_PERCENT,
 };
 use crate::duty::{DutyEvaluator, DutyIndexes};
 use crate::error::InputError;
-use crate::indexes::Indexes;
+use crate::indexes::{ExtraIndex, Indexes};
 use crate::model::Model;
-use crate::objective::{fused, Goal, WeightVector, EQUAL_WEIGHTS};
+use crate::objective::{
+    fused, fused_with_extra, normalise_with_extra, ExtraTerm, Goal, WeightVector, EQUAL_WEIGHTS,
+};
 use crate::pso::{latin_hypercube, Candidate, PatternSearch, PsoSettings, SearchMethod, Swarm};
 use crate::response::Evaluator;
 use crate::road::{GjbRoad, Spectrum};
@@ -22,6 +25,8 @@ use serde::{Deserialize, Serialize};
 pub const RUN_NAMES: [&str; 7] = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert"];
 const EQUAL: usize = 5;
 const EXPERT: usize = 6;
+/// Run index of the first extra index's single-index search (then one per extra index).
+const FIRST_EXTRA: usize = 7;
 
 /// Progress of one search or stage, for progress bars.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -283,23 +288,29 @@ fn run_plan(setup: &Setup, allowance: Option<usize>) -> RunPlan {
 }
 
 /// Restarts per search, particles and generation cap per restart, and polish budget per
-/// restart, for a setup's first-pass search (the budget's share of one of seven).
+/// restart, for a setup's first-pass search (one search's share of the budget).
 fn search_shape(setup: &Setup) -> (usize, usize, usize, usize) {
     let p = run_plan(setup, first_pass_allowance(setup));
     (p.restarts, p.particles, p.generations, p.polish_cap)
 }
 
-/// Evaluations each of the seven first-pass searches may spend (robust search only).
+/// Evaluations each of the first-pass searches may spend (robust search only).
 fn first_pass_allowance(setup: &Setup) -> Option<usize> {
     (setup.search.method == SearchMethod::Robust).then(|| {
         let b = setup.search.budget_evaluations as f64 * (1.0 - REPAIR_RESERVE_FRACTION);
-        b as usize / 7
+        b as usize / searches(setup)
     })
 }
 
-/// Most evaluations the seven searches of a study can take before any repair (for an ETA).
+/// The first-pass searches of a study: the five single-index, the two fused, and one per
+/// extra index.
+fn searches(setup: &Setup) -> usize {
+    FIRST_EXTRA + setup.extra.indexes.len()
+}
+
+/// Most evaluations the first-pass searches of a study can take before any repair (for an ETA).
 pub fn evaluations_at_most(setup: &Setup) -> usize {
-    7 * run_plan(setup, first_pass_allowance(setup)).most_evaluations()
+    searches(setup) * run_plan(setup, first_pass_allowance(setup)).most_evaluations()
 }
 
 fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
@@ -346,6 +357,10 @@ pub struct StudyDriver {
     baseline: Baseline,
     baseline_pos: Vec<f64>,
     e0: Option<[f64; 5]>,
+    /// e0 of each extra index, in the setup's order (empty without extras).
+    e0_extra: Option<Vec<f64>>,
+    extras: Vec<ExtraIndex>,
+    baseline_ix: Indexes,
     weights: [WeightVector; 2],
     repairs: Vec<Repair>,
     check_passed: Option<bool>,
@@ -380,6 +395,7 @@ impl StudyDriver {
                     .overall
             }
             None => Evaluator::new(&setup.vehicle, &setup.conditions, &setup.constraints)?
+                .with_ride_indexes(setup.uses_ride_metrics())
                 .evaluate(&base_alloc)?,
         };
         // A flat road (a custom spectrum of zero amplitude) moves nothing: every index but PI5
@@ -401,14 +417,50 @@ impl StudyDriver {
             max_disp: bi.max_disp.clone(),
             u_equal: None,
             u_expert: None,
+            ride: bi.ride,
         };
-        let weights = [
-            WeightVector {
-                w: EQUAL_WEIGHTS,
-                normalised: false,
-            },
-            setup.weights.expert()?,
-        ];
+        let extras = setup.extra.indexes.clone();
+        let m = extras.len();
+        let weights = if m == 0 {
+            [
+                WeightVector {
+                    w: EQUAL_WEIGHTS,
+                    normalised: false,
+                    extra: Vec::new(),
+                },
+                setup.weights.expert()?,
+            ]
+        } else {
+            // Equal weights share 1 over all 5 + m indexes; the expert (or custom) five and
+            // the extras' expert weights are normalised together.
+            let each = 1.0 / (5 + m) as f64;
+            let (field, five) = match &setup.weights.custom {
+                Some(c) => ("weights.custom", *c),
+                None => ("weights.expert_table", setup.weights.expert_mean()?),
+            };
+            let ew: Vec<f64> = (0..m).map(|k| setup.extra.expert_weight(k)).collect();
+            [
+                WeightVector {
+                    w: [each; 5],
+                    normalised: false,
+                    extra: vec![each; m],
+                },
+                normalise_with_extra(field, &five, &ew)?,
+            ]
+        };
+        if let Some(k) = extras
+            .iter()
+            .position(|x| bi.extra(*x).is_nan() || bi.extra(*x) <= 0.0)
+        {
+            return Err(InputError::new(
+                format!("extra.indexes[{}]", k + 1),
+                format!(
+                    "the baseline's {} is {}: an extra index needs a positive value to optimise",
+                    extras[k].key(),
+                    bi.extra(extras[k])
+                ),
+            ));
+        }
         let sweep_plan = if setup.study.sweep {
             GjbRoad::ALL
                 .iter()
@@ -424,6 +476,9 @@ impl StudyDriver {
             runs: Vec::new(),
             baseline,
             e0: None,
+            e0_extra: None,
+            extras,
+            baseline_ix: bi,
             weights,
             repairs: Vec::new(),
             check_passed: None,
@@ -437,7 +492,7 @@ impl StudyDriver {
             conditions: None,
             singles_by_condition: Vec::new(),
         };
-        d.runs = (0..7)
+        d.runs = (0..FIRST_EXTRA + m)
             .map(|_| Run {
                 goal: None,
                 branches: Vec::new(),
@@ -450,21 +505,80 @@ impl StudyDriver {
         if let Some(a) = allowance {
             let plan = run_plan(&d.setup, None);
             let least = plan.restarts * plan.particles;
+            let n = searches(&d.setup);
             if a < least {
                 return Err(InputError::new(
                     "search.budget_evaluations",
                     format!(
-                        "is too small: each of the seven searches gets {a} evaluations, fewer than one generation of every restart ({least}); allow at least {}",
-                        (7 * least) as f64 / (1.0 - REPAIR_RESERVE_FRACTION)
+                        "is too small: each of the {n} searches gets {a} evaluations, fewer than one generation of every restart ({least}); allow at least {}",
+                        (n * least) as f64 / (1.0 - REPAIR_RESERVE_FRACTION)
                     ),
                 ));
             }
         }
-        for j in 0..5 {
+        for r in d.single_runs() {
             let start = vec![d.baseline_pos.clone()];
-            d.start_run(j, Goal::Single { index: j }, &start, 0, allowance)?;
+            let goal = d.single_goal(r);
+            d.start_run(r, goal, &start, 0, allowance)?;
         }
         Ok(d)
+    }
+
+    /// The single-index searches: PI1..PI5, then the extra indexes'.
+    fn single_runs(&self) -> Vec<usize> {
+        (0..5)
+            .chain(FIRST_EXTRA..FIRST_EXTRA + self.extras.len())
+            .collect()
+    }
+
+    fn single_goal(&self, r: usize) -> Goal {
+        if r < 5 {
+            Goal::Single { index: r }
+        } else {
+            Goal::Extra {
+                index: self.extras[r - FIRST_EXTRA],
+            }
+        }
+    }
+
+    /// Value of single-index search `r`'s index in an evaluation.
+    fn single_value(&self, r: usize, ix: &Indexes) -> f64 {
+        if r < 5 {
+            ix.pi[r]
+        } else {
+            ix.extra(self.extras[r - FIRST_EXTRA])
+        }
+    }
+
+    fn e0_of(&self, r: usize) -> f64 {
+        if r < 5 {
+            self.e0.map_or(f64::NAN, |e| e[r])
+        } else {
+            self.e0_extra
+                .as_ref()
+                .and_then(|e| e.get(r - FIRST_EXTRA).copied())
+                .unwrap_or(f64::NAN)
+        }
+    }
+
+    fn run_name(&self, r: usize) -> RunName {
+        if r < FIRST_EXTRA {
+            RunName::ALL[r]
+        } else {
+            RunName::extra(self.extras[r - FIRST_EXTRA])
+        }
+    }
+
+    fn extra_terms(&self, k: usize) -> Vec<ExtraTerm> {
+        self.extras
+            .iter()
+            .enumerate()
+            .map(|(i, &index)| ExtraTerm {
+                index,
+                weight: self.weights[k].extra[i],
+                e0: self.e0_of(FIRST_EXTRA + i),
+            })
+            .collect()
     }
 
     pub fn setup(&self) -> &Setup {
@@ -628,7 +742,7 @@ impl StudyDriver {
                     });
                     out.push(Job {
                         id,
-                        label: RUN_NAMES[r].to_string(),
+                        label: self.run_name(r).as_str().to_string(),
                         conditions: self.setup.conditions.clone(),
                         task: match &self.setup.duty {
                             Some(duty) => Task::DutyIndexes {
@@ -791,7 +905,7 @@ impl StudyDriver {
                     return Err(InputError::new("job", "more results than particles"));
                 }
                 for (k, ix) in indexes.into_iter().enumerate() {
-                    br.results[start + k] = Some((goal.value(&ix.pi), ix.violation, ix));
+                    br.results[start + k] = Some((goal.value(&ix), ix.violation, ix));
                 }
                 br.outstanding -= 1;
                 if br.outstanding == 0 {
@@ -892,16 +1006,38 @@ impl StudyDriver {
         runs.iter().all(|&r| self.runs[r].state == RunState::Done)
     }
 
-    fn best_pi(&self, r: usize) -> Option<[f64; 5]> {
-        self.runs[r].best().map(|(_, ix)| ix.pi)
+    /// A repair's index number: 1..5, then 6.. for the extra indexes.
+    fn index_number(r: usize) -> usize {
+        if r < 5 {
+            r + 1
+        } else {
+            6 + (r - FIRST_EXTRA)
+        }
+    }
+
+    fn run_of_index_number(n: usize) -> usize {
+        if n <= 5 {
+            n - 1
+        } else {
+            FIRST_EXTRA + (n - 6)
+        }
     }
 
     fn advance(&mut self) -> Result<(), InputError> {
         match self.phase {
-            Phase::Singles if self.all_done(&[0, 1, 2, 3, 4]) => {
+            Phase::Singles if self.all_done(&self.single_runs()) => {
                 let e0: [f64; 5] =
                     std::array::from_fn(|j| self.runs[j].best().map_or(f64::NAN, |(c, _)| c.value));
                 self.e0 = Some(e0);
+                self.e0_extra = Some(
+                    (0..self.extras.len())
+                        .map(|k| {
+                            self.runs[FIRST_EXTRA + k]
+                                .best()
+                                .map_or(f64::NAN, |(c, _)| c.value)
+                        })
+                        .collect(),
+                );
                 let reserve = self.setup.search.budget_evaluations as f64 * REPAIR_RESERVE_FRACTION;
                 let allowance = self.share_of_budget(reserve as usize, 2);
                 self.start_fused(0, allowance)?;
@@ -927,28 +1063,37 @@ impl StudyDriver {
                                 .map(|(c, _)| c.position.clone())
                                 .unwrap_or_default(),
                         ];
-                        let e0 = self.e0.unwrap_or([f64::NAN; 5]);
+                        let beaten_by = self.runs[*from]
+                            .best()
+                            .map_or(f64::NAN, |(_, ix)| self.single_value(*j, ix));
                         self.repairs.push(Repair {
-                            index: j + 1,
-                            e0_before: e0[*j],
-                            beaten_by: self.best_pi(*from).map_or(f64::NAN, |p| p[*j]),
+                            index: Self::index_number(*j),
+                            e0_before: self.e0_of(*j),
+                            beaten_by,
                             found_by: RunName::ALL[*from],
                             e0_after: None,
                         });
-                        self.start_run(*j, Goal::Single { index: *j }, &start, 1, allowance)?;
+                        let goal = self.single_goal(*j);
+                        self.start_run(*j, goal, &start, 1, allowance)?;
                     }
                     self.phase = Phase::Repair;
                 }
             }
-            Phase::Repair if self.all_done(&[0, 1, 2, 3, 4]) => {
+            Phase::Repair if self.all_done(&self.single_runs()) => {
                 let mut e0 = self.e0.unwrap_or([f64::NAN; 5]);
+                let mut e0_extra = self.e0_extra.clone().unwrap_or_default();
                 for rep in &mut self.repairs {
-                    let j = rep.index - 1;
-                    let v = self.runs[j].best().map_or(f64::NAN, |(c, _)| c.value);
-                    e0[j] = v;
+                    let r = Self::run_of_index_number(rep.index);
+                    let v = self.runs[r].best().map_or(f64::NAN, |(c, _)| c.value);
+                    if r < 5 {
+                        e0[r] = v;
+                    } else if let Some(x) = e0_extra.get_mut(r - FIRST_EXTRA) {
+                        *x = v;
+                    }
                     rep.e0_after = Some(v);
                 }
                 self.e0 = Some(e0);
+                self.e0_extra = Some(e0_extra);
                 let allowance = self.share_of_budget(0, 2);
                 if allowance.is_some_and(|a| a < self.setup.pso.particles) {
                     self.check_passed = Some(self.find_shortfalls().is_empty());
@@ -968,8 +1113,17 @@ impl StudyDriver {
             _ => {}
         }
         if let Some(e0) = self.e0 {
-            self.baseline.u_equal = Some(fused(&self.weights[0].w, &e0, &self.baseline.pi));
-            self.baseline.u_expert = Some(fused(&self.weights[1].w, &e0, &self.baseline.pi));
+            let u = |k: usize| {
+                fused_with_extra(
+                    &self.weights[k].w,
+                    &e0,
+                    &self.extra_terms(k),
+                    &self.baseline_ix,
+                )
+            };
+            let (equal, expert) = (u(0), u(1));
+            self.baseline.u_equal = Some(equal);
+            self.baseline.u_expert = Some(expert);
         }
         // A finish stage with nothing to do (no sweep, nothing to simulate) ends at once.
         if self.phase == Phase::Finish && !self.finish_issued && self.optimum_alloc(EQUAL).is_none()
@@ -981,15 +1135,18 @@ impl StudyDriver {
 
     /// Indexes where a fused optimum beat the single-index optimum, with the run that did.
     fn find_shortfalls(&self) -> Vec<(usize, usize)> {
-        let Some(e0) = self.e0 else { return Vec::new() };
+        if self.e0.is_none() {
+            return Vec::new();
+        }
         let mut out = Vec::new();
-        for j in 0..5 {
+        for j in self.single_runs() {
+            let e0 = self.e0_of(j);
             let mut best: Option<(f64, usize)> = None;
             for f in [EQUAL, EXPERT] {
                 if let Some((c, ix)) = self.runs[f].best() {
-                    if c.is_feasible() && ix.pi[j] < e0[j] && best.is_none_or(|(v, _)| ix.pi[j] < v)
-                    {
-                        best = Some((ix.pi[j], f));
+                    let v = self.single_value(j, ix);
+                    if c.is_feasible() && v < e0 && best.is_none_or(|(b, _)| v < b) {
+                        best = Some((v, f));
                     }
                 }
             }
@@ -1010,7 +1167,7 @@ impl StudyDriver {
             // The robust search also starts from the single-index optima: each is the best
             // corner of the design space for one term of U.
             if self.setup.search.method == SearchMethod::Robust {
-                for j in 0..5 {
+                for j in self.single_runs() {
                     if let Some((c, _)) = self.runs[j].best() {
                         start.push(c.position.clone());
                     }
@@ -1019,6 +1176,7 @@ impl StudyDriver {
             let goal = Goal::Fused {
                 weights: self.weights[k].w,
                 e0,
+                extra: self.extra_terms(k),
             };
             self.start_run(r, goal, &start, round, allowance)?;
         }
@@ -1048,7 +1206,7 @@ impl StudyDriver {
                     RunState::Done => 0,
                 };
                 StageProgress {
-                    name: RUN_NAMES[r].to_string(),
+                    name: self.run_name(r).as_str().to_string(),
                     state: run.state,
                     iteration,
                     max_iterations: restarts * per_branch_it,
@@ -1113,7 +1271,8 @@ impl StudyDriver {
         let swarm = &run.best_branch()?.swarm;
         let history = run.history();
         Some(Optimum {
-            name: RunName::ALL[r],
+            name: self.run_name(r),
+            ride: ix.ride,
             pi: ix.pi,
             ks: a.ks_n_per_m,
             cs: a.cs_ns_per_m,
@@ -1135,7 +1294,22 @@ impl StudyDriver {
         let equal = fused_done.then(|| self.optimum(EQUAL)).flatten();
         let expert = fused_done.then(|| self.optimum(EXPERT)).flatten();
         let table3 = match (&equal, &expert) {
-            (Some(e), Some(x)) => Some(Table3::new(self.baseline.pi, e.pi, x.pi)),
+            (Some(e), Some(x)) => {
+                let mut t = Table3::new(self.baseline.pi, e.pi, x.pi);
+                let of =
+                    |o: &Optimum, k: usize| o.ride.map_or(f64::NAN, |r| self.extras[k].value(&r));
+                t.extra = (0..self.extras.len())
+                    .map(|k| {
+                        Table3Extra::new(
+                            self.extras[k],
+                            self.baseline_ix.extra(self.extras[k]),
+                            of(e, k),
+                            of(x, k),
+                        )
+                    })
+                    .collect();
+                Some(t)
+            }
             _ => None,
         };
         let modes_of = |o: &Option<Optimum>| {
@@ -1174,8 +1348,8 @@ impl StudyDriver {
             },
             equal,
             expert,
-            weights_equal: self.weights[0],
-            weights_expert: self.weights[1],
+            weights_equal: self.weights[0].clone(),
+            weights_expert: self.weights[1].clone(),
             table3,
             repairs: self.repairs.clone(),
             check_passed: self.check_passed,
@@ -1190,6 +1364,15 @@ impl StudyDriver {
                 .sweep
                 .then(|| self.sweep.iter().flatten().cloned().collect()),
             duty: self.duty_report(),
+            extra_indexes: self.extras.clone(),
+            e0_extra: self.e0_extra.clone().filter(|e| !e.is_empty()),
+            extra_singles: (FIRST_EXTRA..FIRST_EXTRA + self.extras.len())
+                .map(|r| {
+                    (singles_final || self.runs[r].state == RunState::Done)
+                        .then(|| self.optimum(r))
+                        .flatten()
+                })
+                .collect(),
         }
     }
 

@@ -29,5 +29,6 @@ pub use native::run_native;
 pub use native::run_serial;
 pub use report::{
     Baseline, Certificate, ConditionReport, DutyReport, ModalSet, Optimum, Repair, ResponseSet,
-    RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, SPREAD_WARNING_PERCENT,
+    RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
+    SPREAD_WARNING_PERCENT,
 };
