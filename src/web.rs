@@ -114,6 +114,8 @@ struct SetupInfo {
     evaluations_at_most: usize,
     sweep_points: usize,
     static_load_baseline: Vec<f64>,
+    /// The duty cycle's shares as the study uses them (normalised), or null without one.
+    duty_shares: Option<crate::duty::Shares>,
 }
 
 /// Derived facts the page shows beside the inputs: the window, the cost of a study, the
@@ -144,7 +146,15 @@ pub fn setup_info(setup: JsValue) -> Result<JsValue, JsValue> {
             0
         },
         static_load_baseline: loads,
+        duty_shares: s.duty.as_ref().map(|d| d.shares()).transpose().map_err(input_error)?,
     })
+}
+
+/// The example mission the page's duty-cycle panel starts from ([`crate::duty::DutyCycle`]'s
+/// default): roads as the names `--road` takes.
+#[wasm_bindgen]
+pub fn default_duty() -> Result<JsValue, JsValue> {
+    to_js(&crate::duty::DutyCycle::default())
 }
 
 /// Indexes, static loads and modes of one allocation (`null` = the setup's baseline).

@@ -251,6 +251,56 @@ case! {
     }
 }
 
+case! {
+    fn links_and_project_files_carry_the_duty_cycle_bit_for_bit() {
+        use trackride::setup::Setup;
+        use trackride::share::{decode_fragment, decode_project, encode_project, encode_setup};
+        // Every kind of road a condition takes (a GJB name, an ISO name, a custom spectrum),
+        // awkward floats, shares that need normalising and a non-default rule.
+        let mut s = Setup::default();
+        s.duty = Some(DutyCycle {
+            conditions: vec![
+                gjb(GjbRoad::Gravel, 20.0 + 1.0 / 3.0, 0.1 + 0.2),
+                Condition {
+                    road: DutyRoad(Spectrum::parse("iso-d").unwrap()),
+                    speed_kmh: 61.7,
+                    share: 2.0 / 7.0,
+                },
+                Condition {
+                    road: DutyRoad(Spectrum::Rational {
+                        sigma_m: 0.012_345_678_901_234_567,
+                        alpha_per_m: 0.3 + 1e-15,
+                    }),
+                    speed_kmh: 35.0,
+                    share: 1.0,
+                },
+            ],
+            aggregate: [
+                Aggregate::Worst,
+                Aggregate::Mean,
+                Aggregate::Mean,
+                Aggregate::Worst,
+                Aggregate::Mean,
+            ],
+        });
+        s.validate().expect("a valid duty setup");
+        let link = encode_setup(&s);
+        let back = decode_fragment(&link).unwrap().apply_to(&Setup::default()).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(
+            serde_json::to_string(&back).unwrap(),
+            serde_json::to_string(&s).unwrap()
+        );
+        let (from_file, _) = decode_project(&encode_project(&s, None)).unwrap();
+        assert_eq!(from_file, s);
+        // Without a duty cycle the link has no `duty` key, so older links read as before.
+        let plain = encode_setup(&Setup::default());
+        let back = decode_fragment(&plain).unwrap().apply_to(&s).unwrap();
+        assert_eq!(back.duty, None);
+        assert!(!serde_json::to_string(&back).unwrap().contains("duty"));
+    }
+}
+
 /// The best uniform allocation for PI1 by a swarm (40 particles, 150 generations), and its value.
 fn best_uniform_pi1(rate: impl Fn(&Allocation) -> (f64, f64)) -> (Vec<f64>, f64) {
     use trackride::objective::{Design, Mode};

@@ -119,6 +119,7 @@ function costText(info, setup) {
   const p = setup.pso;
   const parts = [
     `At most ${fmtCount(info.evaluations_at_most)} particle evaluations (7 searches × ${p.particles} particles × ${p.max_iterations} iterations${polishText(info.evaluations_at_most, 7 * p.particles * p.max_iterations)}),`,
+    setup.duty ? ` each rated in all ${setup.duty.conditions.length} conditions of the duty cycle (one steady evaluation per condition),` : "",
     ` then 3 time-domain simulations of ${fmtCount(info.time_steps)} steps each`,
     info.sweep_points ? ` and ${info.sweep_points} sweep points.` : ".",
     ` Window ${fmtFixed(info.window_s, 2)} s = ${info.periods} road period${info.periods === 1 ? "" : "s"} of ${fmtFixed(info.period_s, 3)} s, starting at ${fmtFixed(info.window_start_s, 2)} s; step ${fmtFixed(info.time_step_s * 1e3, 4)} ms.`,
@@ -139,7 +140,7 @@ function updateCost() {
 const calibrate = throttle(async () => {
   if (current?.status === "running" || !lastInfo) return;
   const setup = getSetup();
-  const key = JSON.stringify([setup.vehicle, setup.conditions, setup.constraints, setup.design.mode]);
+  const key = JSON.stringify([setup.vehicle, setup.conditions, setup.constraints, setup.design.mode, setup.duty ?? null]);
   if (key === rateKey) return;
   try {
     const jobs = (await driver.call("probe", { setup, count: Math.min(setup.pso.particles, 20) }, { step: "preparing the cost estimate", budgetMs: budgets.startStudyMs })).slice(0, 6);

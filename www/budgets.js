@@ -25,10 +25,15 @@ export const budgets = {
   cancelMs: 30_000,
 };
 
+/** The labels of the search jobs (src/study/report.rs RunName). */
+const RUN_LABELS = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert", "a_w", "power"];
+
 /** The budget of a study job (search evaluations or a response simulation), in ms. */
 export function jobBudgetMs(job) {
   if (job.task.kind === "responses") return budgets.simulationMs;
-  return budgets.jobMs + budgets.perAllocationMs * job.task.allocations.length;
+  // A duty-cycle job rates each allocation once per condition.
+  const conditions = job.task.kind === "duty_indexes" ? job.task.duty.conditions.length : 1;
+  return budgets.jobMs + budgets.perAllocationMs * job.task.allocations.length * conditions;
 }
 
 /** What a study job does, in words, for a timeout message. */
@@ -36,5 +41,6 @@ export function jobStep(job) {
   if (job.task.kind === "responses") return `the response simulation (${job.label})`;
   if (job.label.startsWith("sweep")) return `the sweep point ${job.label}`;
   const n = job.task.allocations.length;
+  if (job.task.kind === "duty_indexes" && !RUN_LABELS.includes(job.label)) return `rating ${n} designs in every condition of the duty cycle`;
   return `evaluating ${n} allocation${n === 1 ? "" : "s"} for the ${job.label} search`;
 }

@@ -16,12 +16,15 @@
 import uPlot from "./vendor/uPlot.esm.js";
 import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
+import { conditionText, DutyResults } from "./duty-results.js";
 import { fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 
 const ALLOCS = ["baseline", "equal", "expert"];
 const ALLOC_LABEL = { baseline: "baseline", equal: "equal weights", expert: "expert weights" };
 const ROADS = ["paved", "gobi", "rough", "gravel"];
 const RUNS = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert"];
+/** The sweep's extra series on a duty cycle: the largest-share condition's own optimum. */
+const SINGLE_COLOR = "#15803d";
 const RUN_LABEL = [...INDEX_NAMES.map((n) => `${n} (e0)`), "equal weights (U)", "expert weights (U)"];
 
 /**
@@ -70,6 +73,8 @@ export class Results {
   #link;
   /** Which fused optimum the summary recommends: "equal" or "expert". */
   #choice = "equal";
+  /** The duty-cycle section (duty-results.js). */
+  #duty;
 
   /**
    * @param {HTMLElement} root the #results section; its sub-sections are filled here.
@@ -102,6 +107,7 @@ export class Results {
     this.#renderModes(null, wheels + 3);
     for (const c of Object.values(this.#charts)) c.clear();
     this.#buildSweep(setup.study.sweep);
+    this.#duty.reset(setup);
   }
 
   /** The last report rendered. */
@@ -136,6 +142,7 @@ export class Results {
     this.#report = report;
     if (statusText) this.#el.status.textContent = statusText;
     this.#renderE0(report);
+    this.#duty.render(report);
     const sig = (name, value) => {
       if (this.#seen[name] === value) return false;
       this.#seen[name] = value;
@@ -299,6 +306,7 @@ export class Results {
     this.#el.sweepCsv = h("button", { type: "button", id: "sweep-csv", disabled: true, onclick: () => this.#downloadCsv("sweep") }, "Download sweep CSV");
     this.#section("res-sweep", "Speed sweep on the four GJB roads (Figures 8–11)", "all", h("div", { class: "row-actions" }, this.#el.sweepCsv), this.#el.sweep);
     this.#buildSweep(false);
+    this.#duty = new DutyResults(this);
 
     this.#renderTop(null, 12);
     this.#renderE0(null);
@@ -871,11 +879,19 @@ export class Results {
     INDEX_SHORT.forEach((_, j) => {
       const series = [xSeries("v", "km/h")];
       const data = [speeds];
+      const unit = INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j];
       for (const a of ALLOCS) {
-        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j], { points: { show: true, size: 5 } }));
+        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], unit, { points: { show: true, size: 5 } }));
         data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.[a][j])));
       }
-      this.#charts[`sweep-${road}-${j}`].draw("sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
+      // On a duty cycle: the largest-share condition's own optimum beside the robust design.
+      const single = report.duty && pts.some((p) => p.single);
+      if (single) {
+        const c = report.setup.duty.conditions[report.duty.sweep_condition];
+        series.push(line(`optimum for ${conditionText(c)} alone`, SINGLE_COLOR, unit, { points: { show: true, size: 5 }, dash: [6, 3] }));
+        data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.single?.[0][j])));
+      }
+      this.#charts[`sweep-${road}-${j}`].draw(single ? "sweep-duty" : "sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
     });
   }
 }

@@ -12,6 +12,7 @@
 // a small module in www/setup/ that builds its inputs through the builders (`ui` below).
 import { h, replaceChildren } from "./dom.js";
 import { DesignPanel } from "./setup/design.js";
+import { DutyPanel } from "./setup/duty.js";
 import { PsoPanel } from "./setup/pso.js";
 import { RoadPanel } from "./setup/road.js";
 import { StudyPanel } from "./setup/study.js";
@@ -58,13 +59,14 @@ export class SetupForm {
   /** Input problems the core cannot see, by field name. */
   #local = new Map();
   /** Values of the variants not currently chosen, so switching back restores them. */
-  #memory = { spectrum: {}, custom: null, travel: 0.1 };
+  #memory = { spectrum: {}, custom: null, travel: 0.1, duty: null };
   #coreError = null;
   #validateTimer = null;
   #listeners = [];
   #summary;
   #disabled = false;
   #weights = null;
+  #duty = null;
   /** What the panels (www/setup/*.js) build with: the field builders, bound to this form. */
   #ui = (() => {
     const form = this;
@@ -162,9 +164,11 @@ export class SetupForm {
     this.#targets.clear();
     this.#fields = h("fieldset", { class: "setup-fields", disabled: this.#disabled }, h("legend", { class: "sr-only" }, "Set-up"));
     this.#weights = new WeightsPanel(this.#ui);
+    this.#duty = new DutyPanel(this.#ui);
     this.#fields.append(
       new VehiclePanel(this.#ui).el,
       new RoadPanel(this.#ui).el,
+      this.#duty.el,
       new DesignPanel(this.#ui).el,
       new PsoPanel(this.#ui).el,
       this.#weights.el,
@@ -295,6 +299,7 @@ export class SetupForm {
         this.#showErrors();
       }
     }
+    this.#duty.afterValidate(info);
     const detail = { setup: this.getSetup(), error: this.error, info };
     for (const cb of this.#listeners) cb(detail);
   }
