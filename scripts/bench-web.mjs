@@ -11,7 +11,7 @@
 // Targets: wasm evaluate ≥ 60 % of native; default study ≤ 8 s on 2 workers, no main-thread
 // task over 50 ms. A JSON summary goes to FILE (default target/bench-web.json).
 import { execFileSync } from "node:child_process";
-import { existsSync, mkdirSync, writeFileSync } from "node:fs";
+import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import { startServer } from "./static-server.mjs";
@@ -24,6 +24,12 @@ const runs = runsAt >= 0 ? Math.max(1, Number(args[runsAt + 1]) || 1) : 1;
 const native = !args.includes("--no-native");
 const jsonAt = args.indexOf("--json");
 const jsonPath = jsonAt >= 0 ? args[jsonAt + 1] : path.join(ROOT, "target/bench-web.json");
+// --duty FILE: the study runs on that duty cycle (a list of conditions or a whole object).
+const dutyAt = args.indexOf("--duty");
+const dutyFile = dutyAt >= 0 ? args[dutyAt + 1] : null;
+const dutyJson = dutyFile ? JSON.parse(readFileSync(dutyFile, "utf8")) : null;
+const duty = Array.isArray(dutyJson) ? { conditions: dutyJson } : dutyJson;
+const studyTarget = duty ? 60 : 8;
 let wasmRates = null;
 let nativeRates = null;
 
@@ -63,6 +69,11 @@ try {
   console.log(
     `bench-web: wasm steady evaluate (one worker, wall time): ${wasmRates.evaluate_per_s.toFixed(0)}/s; generation at once ${wasmRates.batch_per_s.toFixed(0)}/s; reference sum ${wasmRates.reference_per_s.toFixed(0)}/s (${(wasmRates.evaluate_per_s / wasmRates.reference_per_s).toFixed(2)}×)`,
   );
+  if (duty) {
+    await page.evaluate((d) => window.trackride.setSetup({ ...window.trackride.getSetup(), duty: d }), duty);
+    await page.waitForFunction(() => !document.getElementById("run-study").disabled && window.trackride.getSetup().duty);
+    console.log(`bench-web: the study runs on a duty cycle of ${duty.conditions.length} conditions (${dutyFile})`);
+  }
   for (let k = 0; k < runs; k++) {
     // Let the page settle (its start-up and cost calibration are not part of the run).
     await page.waitForTimeout(1500);
@@ -94,7 +105,7 @@ try {
     });
     results.push(r);
     console.log(
-      `bench-web: run ${k + 1}: default study ${r.status} in ${r.wall_s.toFixed(2)} s (${r.evaluations} evaluations, ${r.jobs} jobs); ` +
+      `bench-web: run ${k + 1}: default study${duty ? ` on the duty cycle` : ""} ${r.status} in ${r.wall_s.toFixed(2)} s (${r.evaluations} evaluations, ${r.jobs} jobs); ` +
         `long tasks: ${r.longtasks}, longest ${r.longest_ms.toFixed(0)} ms`,
     );
     if (process.env.BENCH_VERBOSE) for (const t of r.tasks) console.log(`  longtask at ${(t.start / 1000).toFixed(2)} s: ${t.duration.toFixed(0)} ms`);
@@ -116,7 +127,7 @@ if (native) {
     const ratio = wasmRates.evaluate_per_s / nativeRates.evaluate_per_s;
     console.log(`bench-web: native steady evaluate ${nativeRates.evaluate_per_s}/s (per CPU second); wasm/native ${(100 * ratio).toFixed(0)} % (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"})`);
   }
-  const out = execFileSync(bin, ["study"], { cwd: ROOT, encoding: "utf8" });
+  const out = execFileSync(bin, ["study", ...(duty ? ["--duty", dutyFile] : [])], { cwd: ROOT, encoding: "utf8" });
   const wall = out.match(/wall time ([\d.]+) s on (\d+) thread/);
   console.log(`bench-web: native default study: ${wall ? `${wall[1]} s on ${wall[2]} thread(s)` : "(no timing line)"}`);
   nativeStudy = wall ? { wall_s: Number(wall[1]), threads: Number(wall[2]) } : null;
@@ -124,16 +135,17 @@ if (native) {
 
 const worst = results.reduce((m, r) => Math.max(m, r.wall_s), 0);
 const longest = results.reduce((m, r) => Math.max(m, r.longest_ms), 0);
-console.log(`bench-web: browser study: ${worst.toFixed(2)} s (target ≤ 8 s: ${worst <= 8 ? "met" : "MISSED"}), longest main-thread task ${longest.toFixed(0)} ms (target ≤ 50 ms: ${longest <= 50 ? "met" : "MISSED"})`);
+console.log(`bench-web: browser study: ${worst.toFixed(2)} s (target ≤ ${studyTarget} s: ${worst <= studyTarget ? "met" : "MISSED"}), longest main-thread task ${longest.toFixed(0)} ms (target ≤ 50 ms: ${longest <= 50 ? "met" : "MISSED"})`);
 const summary = {
   wasm: wasmRates,
   native: nativeRates,
   wasm_over_native: wasmRates && nativeRates ? wasmRates.evaluate_per_s / nativeRates.evaluate_per_s : null,
+  duty: duty ? { file: dutyFile, conditions: duty.conditions.length } : null,
   browser_study: results.map(({ tasks, ...r }) => r),
   browser_study_worst_s: worst,
   longest_main_thread_task_ms: longest,
   native_study: nativeStudy,
-  targets: { wasm_over_native: 0.6, browser_study_s: 8, longest_task_ms: 50, native_evaluate_per_s: 10000, generation_per_s: 12000 },
+  targets: { wasm_over_native: 0.6, browser_study_s: studyTarget, longest_task_ms: 50, native_evaluate_per_s: 10000, generation_per_s: 12000 },
 };
 mkdirSync(path.dirname(jsonPath), { recursive: true });
 writeFileSync(jsonPath, JSON.stringify(summary, null, 2) + "\n");

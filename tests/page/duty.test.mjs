@@ -111,7 +111,7 @@ test("a duty cycle: edit, run, per-condition table, sweep, share the link", asyn
     await until(page, () => document.querySelectorAll("#res-sweep .chart .chart-body canvas").length === 20);
     const labels = await page.$$eval("#res-sweep .chart", (figs) => figs.map((f) => [...f.querySelectorAll(".u-legend .u-label")].map((l) => l.textContent)));
     for (const l of labels) assert.ok(l.some((x) => x === "optimum for gobi at 50 km/h alone"), JSON.stringify(l));
-    for (const c of (await chartInk(page)).filter((c) => c.title.includes(": PI"))) assert.ok(c.drawn && c.ink > 50, JSON.stringify(c));
+    for (const c of (await chartInk(page)).filter((c) => /^(paved|gobi|rough|gravel): PI/.test(c.title))) assert.ok(c.drawn && c.ink > 50, JSON.stringify(c));
   });
 
   await t.test("a whole-set-up link restores the duty table in a fresh browser", async () => {

@@ -32,6 +32,9 @@ export class DutyPanel {
 
   constructor(ui) {
     this.#ui = ui;
+    // A duty cycle given as its conditions alone (a script, an old file): the core reads the
+    // missing rule as its default, and the form shows that default.
+    if (ui.state.duty) ui.state.duty = { ...ui.core.default_duty(), ...ui.state.duty };
     this.el = this.#build();
   }
 
@@ -81,9 +84,9 @@ export class DutyPanel {
       const at = ["duty", "conditions", i];
       const custom = typeof c.road !== "string";
       const options = custom ? [[CUSTOM, `custom spectrum (${c.road.kind})`], ...ROADS] : ROADS;
+      const given = c.road;
       const road = this.#ui.select([...at, "road"], `Condition ${i + 1} road`, options, (v) => {
-        if (v === CUSTOM) return;
-        this.#duty.conditions[i].road = v;
+        this.#duty.conditions[i].road = v === CUSTOM ? given : v;
       }, custom ? CUSTOM : c.road);
       road.classList.add("cell");
       road.querySelector("label").classList.add("sr-only");
