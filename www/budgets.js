@@ -25,9 +25,6 @@ export const budgets = {
   cancelMs: 30_000,
 };
 
-/** The labels of the search jobs (src/study/report.rs RunName). */
-const RUN_LABELS = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert", "a_w", "power"];
-
 /** The budget of a study job (search evaluations or a response simulation), in ms. */
 export function jobBudgetMs(job) {
   if (job.task.kind === "responses") return budgets.simulationMs;
@@ -41,6 +38,7 @@ export function jobStep(job) {
   if (job.task.kind === "responses") return `the response simulation (${job.label})`;
   if (job.label.startsWith("sweep")) return `the sweep point ${job.label}`;
   const n = job.task.allocations.length;
-  if (job.task.kind === "duty_indexes" && !RUN_LABELS.includes(job.label)) return `rating ${n} designs in every condition of the duty cycle`;
+  // The finish stage's "duty cycle conditions" job: the final designs in every condition.
+  if (job.label.startsWith("duty")) return `rating ${n} designs in every condition of the duty cycle`;
   return `evaluating ${n} allocation${n === 1 ? "" : "s"} for the ${job.label} search`;
 }

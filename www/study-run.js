@@ -45,7 +45,12 @@ export class StudyRun {
     this.#pool = pool;
     // About two chunks per worker and generation: enough to keep every worker busy, few
     // enough that per-job overhead stays small.
-    this.#chunk = Math.max(1, Math.ceil(setup.pso.particles / (2 * pool.size)));
+    // The driver divides a duty-cycle job's allocations by the number of conditions (each
+    // costs one evaluation per condition); asking for that many times more keeps the jobs per
+    // generation at about two per worker, as here each job also costs a round trip through
+    // this thread and the driver's worker.
+    const conditions = setup.duty?.conditions.length ?? 1;
+    this.#chunk = Math.max(1, Math.ceil(setup.pso.particles / (2 * pool.size))) * conditions;
     this.finished = new Promise((r) => (this.#resolve = r));
   }
 
