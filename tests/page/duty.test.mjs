@@ -53,7 +53,7 @@ test("a duty cycle: edit, run, per-condition table, sweep, share the link", asyn
     assert.match(await page.textContent("#duty-note"), /summed to 3\.3000, not 1, and were normalised/);
   });
 
-  await t.test("a speed the core refuses is shown on that condition's speed", async () => {
+  await t.test("the core's refusals land on the field they name", async () => {
     await page.fill("#f-duty-conditions-1-speed_kmh", "500");
     await until(page, () => document.getElementById("f-duty-conditions-1-speed_kmh").getAttribute("aria-invalid") === "true");
     assert.equal(await page.isDisabled("#run-study"), true);
@@ -61,6 +61,15 @@ test("a duty cycle: edit, run, per-condition table, sweep, share the link", asyn
     assert.equal(await page.getAttribute("#f-duty-conditions-0-speed_kmh", "aria-invalid"), null);
     await page.fill("#f-duty-conditions-1-speed_kmh", "40");
     await until(page, () => !document.getElementById("run-study").disabled);
+    // Shares that are all zero are the duty cycle's problem as a whole: shown on its table.
+    await page.fill("#f-duty-conditions-0-share", "0");
+    await page.fill("#f-duty-conditions-1-share", "0");
+    await until(page, () => document.getElementById("duty-conditions").classList.contains("invalid"));
+    assert.match(await page.textContent("#duty-conditions-err"), /all zero/);
+    assert.equal(await page.isDisabled("#run-study"), true);
+    await page.fill("#f-duty-conditions-0-share", "3");
+    await page.fill("#f-duty-conditions-1-share", "0.3");
+    await until(page, () => !document.getElementById("run-study").disabled && !document.getElementById("duty-conditions").classList.contains("invalid"));
   });
 
   let report;
