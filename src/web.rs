@@ -146,7 +146,12 @@ pub fn setup_info(setup: JsValue) -> Result<JsValue, JsValue> {
             0
         },
         static_load_baseline: loads,
-        duty_shares: s.duty.as_ref().map(|d| d.shares()).transpose().map_err(input_error)?,
+        duty_shares: s
+            .duty
+            .as_ref()
+            .map(|d| d.shares())
+            .transpose()
+            .map_err(input_error)?,
     })
 }
 
