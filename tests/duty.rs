@@ -257,8 +257,8 @@ case! {
         use trackride::share::{decode_fragment, decode_project, encode_project, encode_setup};
         // Every kind of road a condition takes (a GJB name, an ISO name, a custom spectrum),
         // awkward floats, shares that need normalising and a non-default rule.
-        let mut s = Setup::default();
-        s.duty = Some(DutyCycle {
+        let s = Setup {
+            duty: Some(DutyCycle {
             conditions: vec![
                 gjb(GjbRoad::Gravel, 20.0 + 1.0 / 3.0, 0.1 + 0.2),
                 Condition {
@@ -282,7 +282,9 @@ case! {
                 Aggregate::Worst,
                 Aggregate::Mean,
             ],
-        });
+            }),
+            ..Setup::default()
+        };
         s.validate().expect("a valid duty setup");
         let link = encode_setup(&s);
         let back = decode_fragment(&link).unwrap().apply_to(&Setup::default()).unwrap();
