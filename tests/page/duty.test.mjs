@@ -2,7 +2,8 @@
 // field it names), the study runs on the workers and equals `trackride study --duty` bit for
 // bit, the per-condition table shows the report's numbers, which obey what the mission's
 // definition implies, the sweep draws the single-condition optimum beside the robust design,
-// and a whole-set-up link restores the duty table in a fresh browser.
+// a duty study cancels like any other, and a whole-set-up link restores the duty table in a
+// fresh browser.
 import assert from "node:assert/strict";
 import { mkdtempSync, rmSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -10,7 +11,7 @@ import path from "node:path";
 import { test } from "node:test";
 import { fmt, INDEX_SHORT } from "../../www/format.js";
 import { assertNoErrors, openPage } from "./browser.mjs";
-import { chartInk, cliStudy, pageReady, runStudy, setBudget, until } from "./helpers.mjs";
+import { atPhase, chartInk, cliStudy, pageReady, runStudy, setBudget, until, waitEnded } from "./helpers.mjs";
 
 // The mission the test edits the panel's example into: shares that do not sum to 1.
 const DUTY = [
@@ -121,6 +122,22 @@ test("a duty cycle: edit, run, per-condition table, sweep, share the link", asyn
     const labels = await page.$$eval("#res-sweep .chart", (figs) => figs.map((f) => [...f.querySelectorAll(".u-legend .u-label")].map((l) => l.textContent)));
     for (const l of labels) assert.ok(l.some((x) => x === "optimum for gobi at 50 km/h alone"), JSON.stringify(l));
     for (const c of (await chartInk(page)).filter((c) => /^(paved|gobi|rough|gravel): PI/.test(c.title))) assert.ok(c.drawn && c.ink > 50, JSON.stringify(c));
+  });
+
+  await t.test("a duty study's progress moves and cancel stops every worker", async () => {
+    await setBudget(page, { particles: 10, iterations: 40, sweep: true });
+    await page.click("#run-study");
+    await until(page, () => window.trackride.runStatus() === "running" && [...document.querySelectorAll("#progress-table progress")].some((p) => p.value > 0 && p.value < p.max));
+    await atPhase(page, "fused", "cancel");
+    await waitEnded(page);
+    assert.equal(await page.evaluate(() => window.trackride.runStatus()), "cancelled");
+    assert.equal(await page.evaluate(() => window.trackride.workerCount()), 0);
+    const cancelled = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
+    assert.equal(cancelled.cancelled, true);
+    assert.equal(cancelled.singles.filter(Boolean).length, 5, "the single-index searches finished and are kept");
+    // The per-condition part comes from the last stage, which a cancelled study never reaches.
+    assert.deepEqual(cancelled.duty.conditions, []);
+    assert.equal(await page.$$eval("#duty-results", (t) => t.length), 0);
   });
 
   await t.test("a whole-set-up link restores the duty table in a fresh browser", async () => {
