@@ -69,6 +69,14 @@ fn bad_flags_and_values_print_one_line_and_exit_2() {
         (vec!["study", "--weights", "0,0,0,0,0"], "weights.custom"),
         (vec!["study", "--mode", "diagonal"], "--mode"),
         (vec!["study", "--particles", "1"], "pso.particles"),
+        (
+            vec!["study", "--threads", "0"],
+            "--threads: expected a whole number from 1 to",
+        ),
+        (
+            vec!["bench", "--threads", "0"],
+            "--threads: expected a whole number from 1 to",
+        ),
         (vec!["nonsense"], "unknown command"),
     ] {
         let (code, out, err) = trackride(&args);

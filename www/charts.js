@@ -66,9 +66,10 @@ export class Chart {
   /**
    * @param {HTMLElement} parent
    * @param {{title: string, description: string, size?: "sm"|"md"|"lg", legendLines?: 1|2|3,
-   *   fileName: string, sync?: string}} opts
+   *   fileName: string, sync?: string, onDemand?: boolean}} opts  `onDemand`: drawn when the
+   *   user asks (a button), not by the study; its figure carries `data-on-demand`.
    */
-  constructor(parent, { title, description, size = "md", legendLines = 1, fileName, sync = null }) {
+  constructor(parent, { title, description, size = "md", legendLines = 1, fileName, sync = null, onDemand = false }) {
     this.title = title;
     this.fileName = fileName;
     this.sync = sync;
@@ -80,7 +81,7 @@ export class Chart {
       { type: "button", class: "small png", disabled: true, "aria-label": `Download “${title}” as PNG`, onclick: () => this.downloadPng() },
       "PNG",
     );
-    this.figure = h("figure", { class: "chart" }, h("div", { class: "chart-head" }, h("figcaption", {}, title), this.pngButton), this.body);
+    this.figure = h("figure", { class: "chart", "data-on-demand": onDemand ? "" : null }, h("div", { class: "chart-head" }, h("figcaption", {}, title), this.pngButton), this.body);
     parent.append(this.figure);
   }
 
@@ -103,7 +104,9 @@ export class Chart {
     this.placeholder.hidden = true;
     const width = this.body.clientWidth || 600;
     const hooks = { ...(options.hooks ?? {}) };
-    if (this.sync) hooks.setScale = [...(hooks.setScale ?? []), (u, scale) => this.#shareZoom(u, scale)];
+    // The x range the chart shows, on its figure (`data-x-range="min max"`): what a zoom changed.
+    hooks.setScale = [...(hooks.setScale ?? []), (u, scale) => scale === "x" && this.#publishRange(u)];
+    if (this.sync) hooks.setScale.push((u, scale) => this.#shareZoom(u, scale));
     this.#u = new uPlot(
       {
         width,
@@ -121,6 +124,7 @@ export class Chart {
       this.body,
     );
     this.#lastWidth = width;
+    this.#publishRange(this.#u);
     if (this.sync) {
       if (!zoomGroups.has(this.sync)) zoomGroups.set(this.sync, new Set());
       zoomGroups.get(this.sync).add(this);
@@ -151,6 +155,10 @@ export class Chart {
     this.#u?.destroy();
     this.#u = null;
     this.#key = null;
+  }
+
+  #publishRange(u) {
+    this.figure.dataset.xRange = `${u.scales.x.min} ${u.scales.x.max}`;
   }
 
   #sharing = false;

@@ -12,6 +12,12 @@ export const INDEX_NAMES = [
 export const INDEX_SHORT = ["PI1", "PI2", "PI3", "PI4", "PI5"];
 export const INDEX_UNITS = ["m/s²", "m", "m/s", "rad/s²", "–"];
 
+/** The ride metrics a study can add as extra indexes (mirrors src/indexes.rs ExtraIndex). */
+export const EXTRA_INDEXES = {
+  aw: { short: "a_w", name: "a_w ISO 2631-1 weighted acceleration", unit: "m/s²" },
+  power: { short: "P_abs", name: "P_abs absorbed power (Pradko–Lee)", unit: "W" },
+};
+
 /** Four significant digits in fixed notation for ordinary magnitudes, else exponential. */
 export function fmt(x, digits = 4) {
   if (x === null || x === undefined) return "–";
@@ -68,25 +74,25 @@ export const TABLE3_COLUMNS = [
  * 4) of the lowest value among initial, equal and expert (every index is lower-is-better).
  */
 export function table3Rows(t) {
-  return INDEX_NAMES.map((name, j) => {
-    const values = [t.initial[j], t.equal[j], t.expert[j]];
+  const row = (name, unit, initial, equal, equalDiff, equalRed, expert, expertDiff, expertRed) => {
+    const values = [initial, equal, expert];
     let bestK = 0;
     for (let k = 1; k < 3; k++) if (values[k] < values[bestK]) bestK = k;
     return {
       name,
-      unit: INDEX_UNITS[j],
-      cells: [
-        fmt(t.initial[j]),
-        fmt(t.equal[j]),
-        fmtLike(t.equal_difference[j], t.initial[j]),
-        fmtPercent(t.equal_reduction[j]),
-        fmt(t.expert[j]),
-        fmtLike(t.expert_difference[j], t.initial[j]),
-        fmtPercent(t.expert_reduction[j]),
-      ],
+      unit,
+      cells: [fmt(initial), fmt(equal), fmtLike(equalDiff, initial), fmtPercent(equalRed), fmt(expert), fmtLike(expertDiff, initial), fmtPercent(expertRed)],
       best: [0, 1, 4][bestK],
     };
-  });
+  };
+  const five = INDEX_NAMES.map((name, j) =>
+    row(name, INDEX_UNITS[j], t.initial[j], t.equal[j], t.equal_difference[j], t.equal_reduction[j], t.expert[j], t.expert_difference[j], t.expert_reduction[j]),
+  );
+  // Extra indexes (setup version 2) follow the five, in the setup's order.
+  const extra = (t.extra ?? []).map((x) =>
+    row(EXTRA_INDEXES[x.index].name, EXTRA_INDEXES[x.index].unit, x.initial, x.equal, x.equal_difference, x.equal_reduction, x.expert, x.expert_difference, x.expert_reduction),
+  );
+  return [...five, ...extra];
 }
 
 /** Table 3 as tab-separated text with a header row (what the Copy button puts on the clipboard). */

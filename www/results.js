@@ -16,7 +16,7 @@
 import uPlot from "./vendor/uPlot.esm.js";
 import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
-import { fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
+import { EXTRA_INDEXES, fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 
 const ALLOCS = ["baseline", "equal", "expert"];
 const ALLOC_LABEL = { baseline: "baseline", equal: "equal weights", expert: "expert weights" };
@@ -482,21 +482,31 @@ export class Results {
   // ----------------------------------------------------------------- tables ---
 
   #renderE0(report) {
-    const rows = INDEX_NAMES.map((name, j) => {
-      const o = report?.singles?.[j];
-      const e0 = report?.e0?.[j];
+    // One row per single-index search: its e0, the baseline's value, and its certificate.
+    const row = (attrs, head, e0, base, o) => {
       const c = o?.certificate;
       const warn = certWarning(c);
       return h(
         "tr",
-        {},
-        h("th", { scope: "row" }, INDEX_SHORT[j], h("span", { class: "index-name" }, nameWithUnit(j))),
+        attrs,
+        head,
         h("td", { class: "num" }, e0 !== undefined && e0 !== null ? fmt(e0) : o ? fmt(o.value) : dash),
-        h("td", { class: "num" }, report ? fmt(report.baseline.pi[j]) : dash),
+        h("td", { class: "num" }, base !== undefined && base !== null ? fmt(base) : dash),
         h("td", { class: "num" }, o ? `${o.iterations} (${stopText(o.stop_reason)})` : dash),
         h("td", { class: "num" }, o ? String(o.evaluations) : dash),
         h("td", { class: warn ? "num cert-bad" : "num" }, c ? `${fmtFixed(c.spread_percent, 3)} %` : dash, warn ? h("span", { class: "cert-flag", title: warn }, " ⚠") : null),
       );
+    };
+    const rows = INDEX_NAMES.map((name, j) =>
+      row({}, h("th", { scope: "row" }, INDEX_SHORT[j], h("span", { class: "index-name" }, nameWithUnit(j))), report?.e0?.[j], report?.baseline.pi[j], report?.singles?.[j]),
+    );
+    // Extra indexes (ride metrics the set-up adds) have their own searches, after the five.
+    (report?.extra_indexes ?? []).forEach((key, k) => {
+      const x = EXTRA_INDEXES[key];
+      const ride = report.baseline.ride;
+      const base = ride ? (key === "aw" ? ride.aw_m_per_s2 : ride.absorbed_power_w) : null;
+      const head = h("th", { scope: "row" }, x.short, h("span", { class: "index-name" }, `e0: ${x.name.split(" ").slice(1).join(" ")} (${x.unit})`));
+      rows.push(row({ "data-extra": key }, head, report.e0_extra?.[k], base, report.extra_singles?.[k]));
     });
     replaceChildren(
       this.#el.e0,

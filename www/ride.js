@@ -74,6 +74,7 @@ export class RidePanel {
       title: "Driver vertical acceleration over the obstacle",
       description: "Driver acceleration in g against time, filtered (30 Hz) and unfiltered, with the 2.5 g line",
       fileName: "trackride-obstacle.png",
+      onDemand: true,
     });
   }
 

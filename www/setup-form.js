@@ -13,6 +13,7 @@
 import { h, replaceChildren } from "./dom.js";
 import { DesignPanel } from "./setup/design.js";
 import { PsoPanel } from "./setup/pso.js";
+import { RidePanel } from "./setup/ride.js";
 import { RoadPanel } from "./setup/road.js";
 import { StudyPanel } from "./setup/study.js";
 import { VehiclePanel } from "./setup/vehicle.js";
@@ -168,6 +169,7 @@ export class SetupForm {
       new DesignPanel(this.#ui).el,
       new PsoPanel(this.#ui).el,
       this.#weights.el,
+      new RidePanel(this.#ui).el,
       new StudyPanel(this.#ui).el,
     );
     replaceChildren(this.#root, this.#fields);

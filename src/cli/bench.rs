@@ -160,10 +160,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
                 factor = parse_u64("--factor", &p.value()?.string()?, super::help::MAX_FACTOR)?
                     .max(1) as usize
             }
-            Long("threads") => {
-                threads = parse_u64("--threads", &p.value()?.string()?, super::help::MAX_THREADS)?
-                    .max(1) as usize
-            }
+            Long("threads") => threads = super::parse_threads(&p.value()?.string()?)?,
             Long("only") => only = Some(p.value()?.string()?),
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }

@@ -105,6 +105,17 @@ pub(crate) fn parse_u64(flag: &str, s: &str, max: u64) -> Result<u64, Failure> {
         })
 }
 
+/// `--threads N`: 1 to [`help::MAX_THREADS`]; 0 is refused rather than read as 1.
+pub(crate) fn parse_threads(s: &str) -> Result<usize, Failure> {
+    match s.trim().parse::<u64>() {
+        Ok(n) if (1..=help::MAX_THREADS).contains(&n) => Ok(n as usize),
+        _ => Err(Failure::Usage(format!(
+            "--threads: expected a whole number from 1 to {}, got '{s}'",
+            help::MAX_THREADS
+        ))),
+    }
+}
+
 /// `V` (every wheel), `V1,..,Vg` (one per allocation group, in `groups` order: per axle
 /// from the front in symmetric mode) or `V1,..,Vn` (one per wheel).
 pub(crate) fn parse_per_wheel(

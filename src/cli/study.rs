@@ -128,10 +128,7 @@ pub fn parse_study(args: &[String]) -> Result<StudyArgs, Failure> {
                 )? as usize
             }
             Long("sweep") => setup.study.sweep = true,
-            Long("threads") => {
-                threads = parse_u64("--threads", &p.value()?.string()?, super::help::MAX_THREADS)?
-                    .max(1) as usize
-            }
+            Long("threads") => threads = super::parse_threads(&p.value()?.string()?)?,
             Long("json") => json = Some(p.value()?.string()?),
             Long("duty") => {
                 let path = p.value()?.string()?;

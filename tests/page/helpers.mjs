@@ -141,8 +141,8 @@ export async function shownTable3(page) {
  * For every drawn chart, how many canvas pixels carry a saturated (series) colour, so a plot
  * with only axes and grid counts as blank.
  */
-export async function chartInk(page) {
-  return page.$$eval(".chart", (figs) =>
+export async function chartInk(page, selector = ".chart") {
+  return page.$$eval(selector, (figs) =>
     figs.map((fig) => {
       const title = fig.querySelector("figcaption").textContent;
       const canvas = fig.querySelector(".chart-body canvas");

@@ -68,7 +68,7 @@ for (const size of SIZES) {
     await setBudget(page, { particles: 6, iterations: 4 });
     assert.equal(await runStudy(page), "done");
     const report = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
-    await until(page, () => document.querySelectorAll(".chart .chart-body canvas").length === document.querySelectorAll(".chart").length);
+    await until(page, () => document.querySelectorAll(".chart:not([data-on-demand]) .chart-body canvas").length === document.querySelectorAll(".chart:not([data-on-demand])").length);
     await nextFrames(page);
 
     await t.test("the quick check on load showed the baseline the study reports", () => {

@@ -1,6 +1,7 @@
 // Ride metrics on the page: the quick check shows a_w with its ISO 2631-1 comfort band and
 // the absorbed power; after a study the ride-limited speed table (baseline, equal, expert on
-// the four GJB roads) appears, computed in a worker; the obstacle chart draws pixels.
+// the four GJB roads) appears, computed in a worker; a study can add a_w as an index and hold
+// absorbed power to a limit; the obstacle chart draws pixels.
 import assert from "node:assert/strict";
 import { test } from "node:test";
 import { assertNoErrors, openPage } from "./browser.mjs";
@@ -31,6 +32,35 @@ test("ride metrics: quick check, ride-limit table and obstacle chart", async (t)
     const cells = await page.$$eval("#ride-limit-table tbody td", (tds) => tds.map((td) => td.textContent.trim()));
     assert.equal(cells.length, 12);
     for (const c of cells) assert.match(c, /^(\d+\.\d|> 100|≤ 5)$/, c);
+  });
+
+  await t.test("a study with a_w as an extra index and an absorbed-power limit meets the limit", async () => {
+    const basePower = Number((await page.textContent("#quick-power td.num")).replace(/[^0-9.eE+-]/g, ""));
+    const limit = Number((0.9 * basePower).toPrecision(3));
+    await page.check("#f-extra-use_aw");
+    await page.check("#f-constraints-limit_power");
+    await page.fill("#f-constraints-ride_limits-0-max", String(limit));
+    await until(
+      page,
+      (w) => {
+        const s = window.trackride.getSetup();
+        return s.version === 2 && s.extra.indexes.join() === "aw" && s.constraints.ride_limits[0]?.max === w && !document.getElementById("run-study").disabled;
+      },
+      limit,
+    );
+    assert.equal(await runStudy(page), "done");
+    const report = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
+    assert.deepEqual(report.extra_indexes, ["aw"]);
+    for (const o of [report.equal, report.expert]) {
+      assert.equal(o.violation, 0, `${o.name} infeasible`);
+      assert.ok(o.ride.absorbed_power_w <= limit, `${o.name}: ${o.ride.absorbed_power_w} W > ${limit} W`);
+    }
+    // Table 3 gains the a_w row after the five, and e0 lists the a_w search, with the report's values.
+    await until(page, () => document.querySelectorAll("#table3 tbody tr").length === 6);
+    const last = await page.$$eval("#table3 tbody tr:last-child td .num", (tds) => tds.map((td) => td.textContent));
+    assert.equal(Number(last[1]), Number(report.table3.extra[0].equal.toPrecision(4)));
+    const e0 = await page.$eval('#e0-table tr[data-extra="aw"] td', (td) => td.textContent);
+    assert.equal(Number(e0), Number(report.e0_extra[0].toPrecision(4)));
   });
 
   await t.test("the obstacle chart has pixels", async () => {

@@ -53,9 +53,11 @@ test("a small study in the page equals `trackride study --json` and draws every 
   });
 
   await t.test("every chart drew its series", async () => {
-    // Results draw one chart per task after the study ends; wait for the last ones.
-    await until(page, () => document.querySelectorAll(".chart .chart-body canvas").length === document.querySelectorAll(".chart").length);
-    const charts = await chartInk(page);
+    // Results draw one chart per task after the study ends; wait for the last ones. Charts
+    // drawn on request (the obstacle response) are not the study's.
+    const STUDY_CHARTS = ".chart:not([data-on-demand])";
+    await until(page, (sel) => document.querySelectorAll(`${sel} .chart-body canvas`).length === document.querySelectorAll(sel).length, STUDY_CHARTS);
+    const charts = await chartInk(page, STUDY_CHARTS);
     // ks, cs, convergence, the restarts of each of the 7 searches, Figure 14 a–e, road, PSD,
     // and 4 roads × 5 indexes of the sweep.
     assert.equal(charts.length, 2 + 1 + 7 + 5 + 1 + 1 + 20);
@@ -71,24 +73,27 @@ test("a small study in the page equals `trackride study --json` and draws every 
     assert.ok(shift < 0.01, `cumulative layout shift ${shift}`);
   });
 
-  // Skipped: since the results moved into the grid layout this drag never reaches the
-  // response chart's overlay, so the wait below runs to its timeout. The zoom sync itself is
-  // unchanged (www/charts.js); the test needs the new layout's coordinates.
-  await t.test("dragging across one response chart zooms them all; double-click resets", { skip: "drag target moved with the results grid; see the comment above" }, async () => {
-    const image = (n) => page.$eval(`#res-resp .chart:nth-child(${n}) canvas`, (c) => c.toDataURL());
-    const before = await image(2);
-    const over = await page.locator("#res-resp .chart:nth-child(1) .u-over").boundingBox();
+  await t.test("dragging across one response chart zooms them all; double-click resets", async () => {
+    // Each chart publishes the x range it shows (`data-x-range`); the zoom is a range, not pixels.
+    const range = (n) => page.$eval(`#res-resp .chart:nth-child(${n})`, (f) => f.dataset.xRange.split(" ").map(Number));
+    const full = await range(2);
+    const overlay = page.locator("#res-resp .chart:nth-child(1) .u-over");
+    await overlay.scrollIntoViewIfNeeded();
+    const over = await overlay.boundingBox();
     const y = over.y + over.height / 2;
     await page.mouse.move(over.x + over.width * 0.3, y);
     await page.mouse.down();
     await page.mouse.move(over.x + over.width * 0.5, y, { steps: 5 });
     await page.mouse.up();
-    await until(page, (b) => document.querySelector("#res-resp .chart:nth-child(2) canvas").toDataURL() !== b, before);
-    await page.mouse.move(over.x + 5, over.y + 5);
+    await until(page, ([full]) => [2, 3, 4, 5, 6].every((n) => document.querySelector(`#res-resp .chart:nth-child(${n})`).dataset.xRange !== `${full[0]} ${full[1]}`), [full]);
+    const [lo, hi] = await range(2);
+    // 30 % to 50 % of the plot's width: a fifth of the window, inside it, on every chart alike.
+    assert.ok(lo > full[0] && hi < full[1], `zoomed to ${lo}…${hi} within ${full}`);
+    assert.ok(Math.abs((hi - lo) / (full[1] - full[0]) - 0.2) < 0.02, `zoomed to ${lo}…${hi} of ${full}`);
+    for (const n of [1, 3, 4, 5, 6]) assert.deepEqual(await range(n), [lo, hi], `chart ${n}`);
     await page.mouse.dblclick(over.x + over.width * 0.4, y);
-    await page.mouse.move(over.x - 20, over.y - 20);
-    await until(page, (b) => document.querySelector("#res-resp .chart:nth-child(2) canvas").toDataURL() === b, before);
-    assert.equal(await image(2), before);
+    // Figure 14 a–e share one time vector, so each is back on the same full range.
+    await until(page, ([full]) => [1, 2, 3, 4, 5].every((n) => document.querySelector(`#res-resp .chart:nth-child(${n})`).dataset.xRange === `${full[0]} ${full[1]}`), [full]);
   });
 
   await t.test("a chart downloads as PNG", async () => {
