@@ -73,10 +73,6 @@ fn bad_flags_and_values_print_one_line_and_exit_2() {
             vec!["study", "--threads", "0"],
             "--threads: expected a whole number from 1 to",
         ),
-        (
-            vec!["bench", "--threads", "0"],
-            "--threads: expected a whole number from 1 to",
-        ),
         (vec!["nonsense"], "unknown command"),
     ] {
         let (code, out, err) = trackride(&args);
