@@ -144,6 +144,10 @@ fn flags_in_source(text: &str) -> Vec<String> {
             }
         }
     }
+    // The shared `--ks`/`--cs` arm (src/cli/mod.rs `allocation_value`).
+    if text.contains("Long(flag @ (\"ks\" | \"cs\"))") {
+        out.extend(["--ks".to_string(), "--cs".to_string()]);
+    }
     out.sort();
     out.dedup();
     out

@@ -105,6 +105,23 @@ pub(crate) fn parse_u64(flag: &str, s: &str, max: u64) -> Result<u64, Failure> {
         })
 }
 
+/// The value of `--ks` (`stiffness`) or `--cs` into `alloc` (see [`parse_per_wheel`]):
+/// every command that rates one allocation takes these two the same way, through an arm
+/// `Long(flag @ ("ks" | "cs")) => allocation_value(flag == "ks", ..)`.
+pub(crate) fn allocation_value(
+    stiffness: bool,
+    value: &str,
+    groups: &[Vec<usize>],
+    alloc: &mut crate::vehicle::Allocation,
+) -> Result<(), Failure> {
+    if stiffness {
+        alloc.ks_n_per_m = parse_per_wheel("--ks", value, groups, "N/m")?;
+    } else {
+        alloc.cs_ns_per_m = parse_per_wheel("--cs", value, groups, "N s/m")?;
+    }
+    Ok(())
+}
+
 /// `--threads N`: 1 to [`help::MAX_THREADS`]; 0 is refused rather than read as 1.
 pub(crate) fn parse_threads(s: &str) -> Result<usize, Failure> {
     match s.trim().parse::<u64>() {

@@ -1,6 +1,6 @@
 //! Ride-metric commands: `ride-limit` and `shock`, and the ride block that `simulate` prints.
 
-use super::{parse_f64, parse_per_wheel, parse_road, parse_u64, Failure};
+use super::{parse_f64, parse_road, parse_u64, Failure};
 use crate::response::Conditions;
 use crate::ride::ride_limit::{self, RideLimit};
 use crate::ride::shock::{self, ShockSetup};
@@ -86,12 +86,9 @@ pub fn ride_limit(args: &[String]) -> Result<(), Failure> {
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {
-            Long("ks") => {
-                alloc.ks_n_per_m = parse_per_wheel("--ks", &p.value()?.string()?, &groups, "N/m")?
-            }
-            Long("cs") => {
-                alloc.cs_ns_per_m =
-                    parse_per_wheel("--cs", &p.value()?.string()?, &groups, "N s/m")?
+            Long(flag @ ("ks" | "cs")) => {
+                let stiffness = flag == "ks";
+                super::allocation_value(stiffness, &p.value()?.string()?, &groups, &mut alloc)?
             }
             Long("road") => {
                 let r = p.value()?.string()?;
@@ -174,12 +171,9 @@ pub fn shock(args: &[String]) -> Result<(), Failure> {
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {
-            Long("ks") => {
-                alloc.ks_n_per_m = parse_per_wheel("--ks", &p.value()?.string()?, &groups, "N/m")?
-            }
-            Long("cs") => {
-                alloc.cs_ns_per_m =
-                    parse_per_wheel("--cs", &p.value()?.string()?, &groups, "N s/m")?
+            Long(flag @ ("ks" | "cs")) => {
+                let stiffness = flag == "ks";
+                super::allocation_value(stiffness, &p.value()?.string()?, &groups, &mut alloc)?
             }
             Long("height-in") => {
                 setup.height_in = parse_f64("--height-in", &p.value()?.string()?, "in")?

@@ -1,6 +1,6 @@
 //! The `simulate` command: one allocation rated on one condition.
 
-use super::{parse_f64, parse_per_wheel, parse_road, parse_u64, Failure};
+use super::{parse_f64, parse_road, parse_u64, Failure};
 use crate::indexes::{Constraints, NAMES, UNITS};
 use crate::response::{Conditions, Evaluator, Method, Report};
 use crate::vehicle::{Allocation, Vehicle};
@@ -17,6 +17,10 @@ pub fn simulate(args: &[String]) -> Result<(), Failure> {
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {
+            Long(flag @ ("ks" | "cs")) => {
+                let stiffness = flag == "ks";
+                super::allocation_value(stiffness, &p.value()?.string()?, &groups, &mut alloc)?
+            }
             Long("road") => conditions.road.spectrum = parse_road(&p.value()?.string()?)?,
             Long("speed") => {
                 conditions.speed_kmh = parse_f64("--speed", &p.value()?.string()?, "km/h")?
@@ -24,13 +28,6 @@ pub fn simulate(args: &[String]) -> Result<(), Failure> {
             Long("seed") => {
                 conditions.seed =
                     parse_u64("--seed", &p.value()?.string()?, crate::response::MAX_SEED)?
-            }
-            Long("ks") => {
-                alloc.ks_n_per_m = parse_per_wheel("--ks", &p.value()?.string()?, &groups, "N/m")?
-            }
-            Long("cs") => {
-                alloc.cs_ns_per_m =
-                    parse_per_wheel("--cs", &p.value()?.string()?, &groups, "N s/m")?
             }
             Long("method") => {
                 method = match p.value()?.string()?.as_str() {

@@ -499,7 +499,7 @@ impl SteadyPlan {
         // `best` only grows, so a peak whose estimate is below 4 % under it now is never
         // settled: drop those before sorting (the order of the rest, and so every bit of the
         // result, is what sorting them all gives).
-        peaks.retain(|p| !(p.0 < 0.96 * best));
+        peaks.retain(|p| p.0 >= 0.96 * best || p.0.is_nan());
         peaks.sort_by(|p, q| q.0.total_cmp(&p.0));
         let mut count = 0;
         for (estimate, j, abc) in peaks {
