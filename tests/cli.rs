@@ -69,6 +69,10 @@ fn bad_flags_and_values_print_one_line_and_exit_2() {
         (vec!["study", "--weights", "0,0,0,0,0"], "weights.custom"),
         (vec!["study", "--mode", "diagonal"], "--mode"),
         (vec!["study", "--particles", "1"], "pso.particles"),
+        (
+            vec!["study", "--threads", "0"],
+            "--threads: expected a whole number from 1 to",
+        ),
         (vec!["nonsense"], "unknown command"),
     ] {
         let (code, out, err) = trackride(&args);
@@ -139,6 +143,10 @@ fn flags_in_source(text: &str) -> Vec<String> {
                 out.push(format!("--{}", &arm[..end]));
             }
         }
+    }
+    // The shared `--ks`/`--cs` arm (src/cli/mod.rs `allocation_value`).
+    if text.contains("Long(flag @ (\"ks\" | \"cs\"))") {
+        out.extend(["--ks".to_string(), "--cs".to_string()]);
     }
     out.sort();
     out.dedup();

@@ -14,6 +14,7 @@ import { h, replaceChildren } from "./dom.js";
 import { DesignPanel } from "./setup/design.js";
 import { DutyPanel } from "./setup/duty.js";
 import { PsoPanel } from "./setup/pso.js";
+import { RidePanel } from "./setup/ride.js";
 import { RoadPanel } from "./setup/road.js";
 import { StudyPanel } from "./setup/study.js";
 import { VehiclePanel } from "./setup/vehicle.js";
@@ -172,6 +173,7 @@ export class SetupForm {
       new DesignPanel(this.#ui).el,
       new PsoPanel(this.#ui).el,
       this.#weights.el,
+      new RidePanel(this.#ui).el,
       new StudyPanel(this.#ui).el,
     );
     replaceChildren(this.#root, this.#fields);
