@@ -44,7 +44,7 @@ export class RidePanel {
   constructor(root, { pool }) {
     this.#pool = pool;
     this.#status = h("p", { class: "note", id: "ride-limit-status", "aria-live": "polite" }, "Ride-limited speeds appear after a study.");
-    this.#table = h("div", { id: "ride-limit-table" });
+    this.#table = h("div", { id: "ride-limit-table", class: "table-wrap" });
     this.#bars = h("canvas", { id: "ride-limit-bars", width: 640, height: 220, role: "img", "aria-label": "Ride-limited speed at 6 W, per road and allocation" });
     this.#height = h("select", { id: "shock-height" }, ...[4, 6, 8, 10, 12].map((x) => h("option", { value: String(x), selected: x === 8 }, `${x} in`)));
     this.#speed = h("input", { id: "shock-speed", type: "number", min: "0.1", max: "150", step: "0.5", value: "20" });
