@@ -21,8 +21,11 @@
 use crate::duty::DutyEvaluator;
 use crate::error::InputError;
 use crate::objective::Design;
-use crate::pso::{is_feasible, Bounds, PsoSettings, Swarm};
+use crate::pso::{
+    is_feasible, Bounds, PatternSearch, PsoSettings, SearchMethod, SearchSettings, Swarm,
+};
 use crate::response::Evaluator;
+use crate::setup::Setup;
 use crate::vehicle::{Allocation, Vehicle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -130,6 +133,12 @@ impl Rating {
 /// Rates a position of the design space: one condition, a duty cycle, or a test function.
 pub trait Rater {
     fn rate(&self, position: &[f64]) -> Rating;
+
+    /// Rates a batch, in order: bit for bit what [`Rater::rate`] gives each position (a
+    /// rater may share scratch space across the batch).
+    fn rate_batch(&self, positions: &[Vec<f64>]) -> Vec<Rating> {
+        positions.iter().map(|x| self.rate(x)).collect()
+    }
 }
 
 impl<F: Fn(&[f64]) -> Rating> Rater for F {
@@ -155,6 +164,34 @@ pub enum ModelRater {
 }
 
 impl ModelRater {
+    /// The rater a study of `setup` rates with: the setup's conditions with the sized settling
+    /// window (as every study job uses), its duty cycle when it has one, its constraints
+    /// (ride limits included, as the study checks them), so the front's anchors aim at the
+    /// study's single-index optima e0.
+    pub fn for_setup(setup: &Setup) -> Result<ModelRater, InputError> {
+        setup.validate()?;
+        let run = setup.run_conditions()?;
+        Ok(match &setup.duty {
+            Some(duty) => ModelRater::Duty {
+                evaluator: Box::new(DutyEvaluator::new(
+                    &setup.vehicle,
+                    &run,
+                    duty,
+                    &setup.constraints,
+                )?),
+                design: setup.design.clone(),
+                vehicle: Box::new(setup.vehicle.clone()),
+            },
+            None => ModelRater::Single {
+                evaluator: Box::new(
+                    Evaluator::new(&setup.vehicle, &run, &setup.constraints)?
+                        .with_ride_indexes(setup.uses_ride_metrics()),
+                ),
+                design: setup.design.clone(),
+            },
+        })
+    }
+
     pub fn allocation(&self, position: &[f64]) -> Allocation {
         match self {
             ModelRater::Single { evaluator, design } => {
@@ -180,6 +217,29 @@ impl Rater for ModelRater {
                 violation: ix.violation,
             },
             Err(_) => Rating::FAILED,
+        }
+    }
+
+    fn rate_batch(&self, positions: &[Vec<f64>]) -> Vec<Rating> {
+        match self {
+            ModelRater::Single { evaluator, design } => {
+                let allocs: Vec<Allocation> = positions
+                    .iter()
+                    .map(|x| design.allocation(&evaluator.vehicle, x))
+                    .collect();
+                evaluator
+                    .evaluate_batch(&allocs)
+                    .into_iter()
+                    .map(|ix| match ix {
+                        Ok(ix) => Rating {
+                            pi: ix.pi,
+                            violation: ix.violation,
+                        },
+                        Err(_) => Rating::FAILED,
+                    })
+                    .collect()
+            }
+            ModelRater::Duty { .. } => positions.iter().map(|x| self.rate(x)).collect(),
         }
     }
 }
@@ -261,10 +321,54 @@ pub enum Goal {
     Sweep { epsilon: f64 },
 }
 
+/// What drives one search: a swarm, or (for an anchor after its swarm) the study's pattern
+/// search polishing the swarm's best.
+#[derive(Debug, Clone)]
+enum Optimizer {
+    Swarm(Swarm),
+    Pattern(PatternSearch),
+}
+
+impl Optimizer {
+    fn ask(&self) -> &[Vec<f64>] {
+        match self {
+            Optimizer::Swarm(s) => s.ask(),
+            Optimizer::Pattern(p) => p.ask(),
+        }
+    }
+
+    fn is_done(&self) -> bool {
+        match self {
+            Optimizer::Swarm(s) => s.is_done(),
+            Optimizer::Pattern(p) => p.is_done(),
+        }
+    }
+
+    fn tell(&mut self, pairs: &[(f64, f64)]) -> Result<(), InputError> {
+        match self {
+            Optimizer::Swarm(s) => s.tell(pairs),
+            Optimizer::Pattern(p) => p.tell(pairs),
+        }
+    }
+}
+
+/// The pattern-search polish an anchor gets after its swarm, as the study's robust search
+/// polishes each restart (`SearchSettings`): first and last step as fractions of each
+/// variable's range, and the evaluation cap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Polish {
+    initial_step: f64,
+    min_step: f64,
+    max_evaluations: usize,
+}
+
 #[derive(Debug, Clone)]
 struct Search {
     goal: Goal,
-    swarm: Swarm,
+    swarm: Optimizer,
+    /// The pattern search this search's swarm hands over to when it stops (anchors only);
+    /// `None` once handed over, or for none.
+    polish: Option<Polish>,
     results: Vec<Option<Rating>>,
     outstanding: usize,
     archive: Vec<FrontPoint>,
@@ -348,6 +452,7 @@ pub struct FrontDriver {
     jobs: BTreeMap<u64, (usize, usize)>,
     next_id: u64,
     epsilons: Vec<f64>,
+    polish: Option<Polish>,
 }
 
 impl FrontDriver {
@@ -379,6 +484,7 @@ impl FrontDriver {
             jobs: BTreeMap::new(),
             next_id: 1,
             epsilons: Vec::new(),
+            polish: None,
         };
         for (k, index) in [settings.x_pi - 1, settings.y_pi - 1]
             .into_iter()
@@ -395,6 +501,65 @@ impl FrontDriver {
             d.searches.push(Search::new(Goal::Anchor { index }, swarm));
         }
         Ok(d)
+    }
+
+    /// The front of `setup`'s design space as `rater` (normally [`ModelRater::for_setup`])
+    /// rates it: the setup's PSO settings drive the anchors, its road seed seeds every
+    /// search, its baseline allocation is the reference. `anchor_hints` as in [`FrontDriver::new`].
+    pub fn for_setup(
+        setup: &Setup,
+        settings: &FrontSettings,
+        rater: &dyn Rater,
+        anchor_hints: [&[Vec<f64>]; 2],
+    ) -> Result<FrontDriver, InputError> {
+        let base = setup
+            .design
+            .position(&setup.vehicle, &setup.design.baseline(&setup.vehicle));
+        let mut d = FrontDriver::new(
+            settings,
+            &setup.pso,
+            &setup.design.bounds(&setup.vehicle),
+            setup.conditions.seed,
+            &base,
+            rater.rate(&base),
+            anchor_hints,
+        )?
+        .with_polish(&setup.search);
+        // The anchors are the study's own first-pass e0 searches of the two indexes (same
+        // seeds, restarts, starts and polish), so the front's ends reach at least the e0 that
+        // pass finds. An anchor given hints keeps its own swarm from them as well.
+        let mut k = 0;
+        d.searches.retain(|_| {
+            k += 1;
+            !anchor_hints[k - 1].is_empty()
+        });
+        for index in [settings.x_pi - 1, settings.y_pi - 1] {
+            for (swarm, cap) in crate::study::single_index_swarms(setup, index)? {
+                let mut search = Search::new(Goal::Anchor { index }, swarm);
+                search.polish = d.polish.filter(|_| cap > 0).map(|p| Polish {
+                    max_evaluations: cap,
+                    ..p
+                });
+                d.searches.push(search);
+            }
+        }
+        Ok(d)
+    }
+
+    /// Polishes each anchor's swarm optimum with the pattern search of a robust study
+    /// (`search`'s step sizes and its per-variable evaluation cap), so the front's two ends
+    /// are found as the study finds e0; the paper's plain search has no polish, nor then do
+    /// the anchors.
+    pub fn with_polish(mut self, search: &SearchSettings) -> FrontDriver {
+        self.polish = match search.method {
+            SearchMethod::Robust if search.polish_evaluations_per_variable > 0 => Some(Polish {
+                initial_step: search.polish_initial_step,
+                min_step: search.polish_min_step,
+                max_evaluations: search.polish_evaluations_per_variable * self.bounds.dimension(),
+            }),
+            _ => None,
+        };
+        self
     }
 
     pub fn settings(&self) -> &FrontSettings {
@@ -469,6 +634,7 @@ impl FrontDriver {
         if s.outstanding == 0 {
             let (x, y) = (self.settings.x_pi - 1, self.settings.y_pi - 1);
             self.searches[r].tell(x, y)?;
+            self.searches[r].start_polish_if_due(&self.bounds)?;
         }
         self.advance()
     }
@@ -497,11 +663,19 @@ impl FrontDriver {
         Ok(())
     }
 
-    /// An anchor's optimum: of its archive (feasible, non-dominated, x ascending), the
-    /// lowest x for the x anchor, the lowest y for the y anchor; `None` if it found nothing
-    /// feasible. Of equal optima it is the one better in the other index.
+    /// An anchor's optimum: of the merged archives (feasible, non-dominated, x ascending) of
+    /// every search of that anchor (its restarts and re-runs), the lowest x for the x anchor
+    /// (k = 0), the lowest y for the y anchor; `None` if they found nothing feasible. Of equal
+    /// optima it is the one better in the other index.
     fn anchor_best(&self, k: usize) -> Option<FrontPoint> {
-        let archive = &self.searches.get(k)?.archive;
+        let index = [self.settings.x_pi - 1, self.settings.y_pi - 1][k];
+        let all: Vec<FrontPoint> = self
+            .searches
+            .iter()
+            .filter(|s| s.goal == Goal::Anchor { index })
+            .flat_map(|s| s.archive.iter().cloned())
+            .collect();
+        let archive = non_dominated(&all, |p| self.xy(&p.pi));
         if k == 0 {
             archive.first().cloned()
         } else {
@@ -580,8 +754,9 @@ impl FrontDriver {
                 search_seed(self.seed, run),
                 &start[..start.len().min(self.pso.particles)],
             )?;
-            self.searches
-                .push(Search::new(Goal::Anchor { index }, swarm));
+            let mut search = Search::new(Goal::Anchor { index }, swarm);
+            search.polish = self.polish;
+            self.searches.push(search);
             any = true;
         }
         Ok(any)
@@ -592,7 +767,7 @@ impl FrontDriver {
             phase: self.phase,
             searches_done: self.searches.iter().filter(|s| s.swarm.is_done()).count(),
             searches: if self.phase == FrontPhase::Anchors {
-                self.settings.points
+                self.searches.len() + self.settings.points - 2
             } else {
                 self.searches.len()
             },
@@ -716,12 +891,39 @@ impl Search {
     fn new(goal: Goal, swarm: Swarm) -> Search {
         Search {
             goal,
-            swarm,
+            swarm: Optimizer::Swarm(swarm),
+            polish: None,
             results: Vec::new(),
             outstanding: 0,
             archive: Vec::new(),
             evaluations: 0,
         }
+    }
+
+    /// An anchor whose swarm has just stopped hands its best over to the pattern search
+    /// (once). Depends on this search's own state only, so on no completion order.
+    fn start_polish_if_due(&mut self, bounds: &Bounds) -> Result<(), InputError> {
+        let Some(p) = self.polish else {
+            return Ok(());
+        };
+        let Optimizer::Swarm(swarm) = &self.swarm else {
+            return Ok(());
+        };
+        if !swarm.is_done() {
+            return Ok(());
+        }
+        self.polish = None;
+        if let Some(best) = swarm.best() {
+            let ps = PatternSearch::new(
+                bounds.clone(),
+                best.clone(),
+                p.initial_step,
+                p.min_step,
+                p.max_evaluations,
+            )?;
+            self.swarm = Optimizer::Pattern(ps);
+        }
+        Ok(())
     }
 
     /// What the swarm minimises for a rating: (value, violation).
@@ -775,8 +977,7 @@ pub fn run_serial(driver: &mut FrontDriver, rater: &dyn Rater) -> Result<(), Inp
             ));
         }
         for b in batches {
-            let ratings: Vec<Rating> = b.positions.iter().map(|x| rater.rate(x)).collect();
-            driver.complete(b.id, &ratings)?;
+            driver.complete(b.id, &rater.rate_batch(&b.positions))?;
         }
     }
     Ok(())
@@ -817,8 +1018,7 @@ pub fn run_native(
                     if k >= batches.len() {
                         break;
                     }
-                    let r: Vec<Rating> =
-                        batches[k].positions.iter().map(|x| rater.rate(x)).collect();
+                    let r = rater.rate_batch(&batches[k].positions);
                     *outputs[k].lock().unwrap_or_else(|e| e.into_inner()) = r;
                 });
             }

@@ -123,6 +123,11 @@ pub struct Setup {
     /// Extra indexes (setup version 2); left out when there are none.
     #[serde(skip_serializing_if = "ExtraIndexes::is_empty")]
     pub extra: ExtraIndexes,
+    /// What the trade-off front is of (its two indexes, its number of points), so a link or
+    /// a project file reproduces the front: the points are recomputed, deterministically.
+    /// The study ignores it; absent until the user sets it, so older links read as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub front: Option<crate::front::FrontSettings>,
 }
 
 impl Default for Setup {
@@ -139,6 +144,7 @@ impl Default for Setup {
             study: StudyOptions::default(),
             duty: None,
             extra: ExtraIndexes::default(),
+            front: None,
         }
     }
 }
@@ -256,6 +262,9 @@ impl Setup {
         self.pso.validate()?;
         self.search.validate()?;
         self.weights.validate()?;
+        if let Some(front) = &self.front {
+            front.validate()?;
+        }
         let speeds = &self.study.sweep_speeds_kmh;
         if speeds.is_empty() || speeds.len() > MAX_SWEEP_SPEEDS {
             return Err(InputError::new(

@@ -488,3 +488,99 @@ pub fn ride_task(op: &str, setup: JsValue, args: JsValue) -> Result<JsValue, JsV
         )),
     }
 }
+
+/// The trade-off front's driver (src/front.rs): the page keeps it in a driver worker, as it
+/// keeps the study's, and the pool's workers rate its batches with [`FrontRater`]. The front
+/// is of `setup.front` (the defaults, PI1 against PI5 with 30 points, when absent), with no
+/// anchor hints, so a link that carries the set-up gives the same front in any browser.
+#[wasm_bindgen]
+pub struct Front {
+    driver: crate::front::FrontDriver,
+    design: crate::objective::Design,
+    vehicle: crate::vehicle::Vehicle,
+}
+
+#[wasm_bindgen]
+impl Front {
+    /// Validates the set-up and rates the baseline (the hypervolume's reference) once.
+    #[wasm_bindgen(constructor)]
+    pub fn new(setup: JsValue) -> Result<Front, JsValue> {
+        let s = setup_from(setup)?;
+        let settings = s.front.clone().unwrap_or_default();
+        let rater = crate::front::ModelRater::for_setup(&s).map_err(input_error)?;
+        let driver = crate::front::FrontDriver::for_setup(&s, &settings, &rater, [&[], &[]])
+            .map_err(input_error)?;
+        Ok(Front {
+            driver,
+            design: s.design,
+            vehicle: s.vehicle,
+        })
+    }
+
+    /// Batches that can start now (`[{id, run, positions}]`), at most `max_per_batch` each.
+    pub fn next_batches(&mut self, max_per_batch: usize) -> Result<JsValue, JsValue> {
+        to_js(&self.driver.next_batches(max_per_batch))
+    }
+
+    /// A batch's ratings (`[{pi, violation}]`, in the batch's order).
+    pub fn complete(&mut self, id: f64, ratings: JsValue) -> Result<(), JsValue> {
+        let ratings: Vec<crate::front::Rating> = from_page(ratings, "batch of ratings")?;
+        self.driver.complete(id as u64, &ratings).map_err(|e| {
+            fault(format!(
+                "the front's driver refused a batch's ratings ({e})"
+            ))
+        })
+    }
+
+    pub fn cancel(&mut self) {
+        self.driver.cancel();
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.driver.is_finished()
+    }
+
+    pub fn progress(&self) -> Result<JsValue, JsValue> {
+        to_js(&self.driver.progress())
+    }
+
+    /// `{report, csv}`: the front so far (as `trackride front --json` writes it) and its CSV
+    /// (as `trackride front --csv` writes it).
+    pub fn snapshot(&self) -> Result<JsValue, JsValue> {
+        #[derive(Serialize)]
+        struct Snapshot {
+            report: crate::front::FrontReport,
+            csv: String,
+        }
+        let report = self
+            .driver
+            .report(|x| self.design.allocation(&self.vehicle, x));
+        let csv = crate::share::front_csv(&report);
+        to_js(&Snapshot { report, csv })
+    }
+}
+
+/// A worker's rater for the front's batches: the set-up's conditions (or duty cycle), built
+/// once per front.
+#[wasm_bindgen]
+pub struct FrontRater {
+    rater: crate::front::ModelRater,
+}
+
+#[wasm_bindgen]
+impl FrontRater {
+    #[wasm_bindgen(constructor)]
+    pub fn new(setup: JsValue) -> Result<FrontRater, JsValue> {
+        let s = setup_from(setup)?;
+        Ok(FrontRater {
+            rater: crate::front::ModelRater::for_setup(&s).map_err(input_error)?,
+        })
+    }
+
+    /// The ratings of a batch's positions, in order.
+    pub fn rate(&self, positions: JsValue) -> Result<JsValue, JsValue> {
+        use crate::front::Rater;
+        let positions: Vec<Vec<f64>> = from_page(positions, "batch of positions")?;
+        to_js(&self.rater.rate_batch(&positions))
+    }
+}

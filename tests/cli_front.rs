@@ -59,8 +59,21 @@ fn front_writes_json_and_csv_with_the_documented_keys() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), points.len() + 1);
-    assert!(lines[0].starts_with("PI1 (m/s²),PI2 (m)"));
-    assert_eq!(lines[1].split(',').count(), 5 + 1 + 24);
+    assert!(
+        lines[0].starts_with("point,PI1 (m/s^2),PI2 (m)"),
+        "{}",
+        lines[0]
+    );
+    assert!(text.ends_with("\r\n") && text.is_ascii());
+    assert_eq!(lines[1].split(',').count(), 1 + 5 + 1 + 24);
+    // The CSV carries the JSON's numbers exactly (shortest round-trip form).
+    let first: Vec<f64> = lines[1]
+        .split(',')
+        .skip(1)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(first[0], points[0]["pi"][0].as_f64().unwrap());
+    assert_eq!(first[6], points[0]["ks"][0].as_f64().unwrap());
 }
 
 #[test]

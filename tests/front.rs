@@ -186,28 +186,13 @@ fn cheap_setup() -> Setup {
     s
 }
 
-fn model_front(s: &Setup, threads: usize) -> (FrontReport, ModelRater) {
-    let rater = ModelRater::Single {
-        evaluator: Box::new(Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).unwrap()),
-        design: s.design.clone(),
-    };
-    let base = s
-        .design
-        .position(&s.vehicle, &s.design.baseline(&s.vehicle));
+fn model_front(s: &Setup, points: usize, threads: usize) -> (FrontReport, ModelRater) {
+    let rater = ModelRater::for_setup(s).unwrap();
     let settings = FrontSettings {
-        points: 20,
+        points,
         ..FrontSettings::default()
     };
-    let mut d = FrontDriver::new(
-        &settings,
-        &s.pso,
-        &s.design.bounds(&s.vehicle),
-        s.conditions.seed,
-        &base,
-        rater.rate(&base),
-        [&[], &[]],
-    )
-    .unwrap();
+    let mut d = FrontDriver::for_setup(s, &settings, &rater, [&[], &[]]).unwrap();
     #[cfg(not(target_arch = "wasm32"))]
     trackride::front::run_native(&mut d, &rater, threads).unwrap();
     #[cfg(target_arch = "wasm32")]
@@ -236,28 +221,34 @@ fn long_search(rater: &ModelRater, s: &Setup, index: usize) -> f64 {
     best.value
 }
 
+/// No point of the front dominates another, every point is feasible, and its reported
+/// indexes are its allocation's, re-evaluated under the study's conditions.
+fn assert_a_feasible_non_dominated_front(r: &FrontReport, s: &Setup) {
+    let (x, y) = (r.x_pi - 1, r.y_pi - 1);
+    let ev = Evaluator::new(&s.vehicle, &s.run_conditions().unwrap(), &s.constraints).unwrap();
+    for (i, p) in r.points.iter().enumerate() {
+        assert!(p.violation <= 0.0);
+        for (k, q) in r.points.iter().enumerate() {
+            assert!(
+                i == k || !dominates([q.pi[x], q.pi[y]], [p.pi[x], p.pi[y]]),
+                "point {k} dominates point {i}"
+            );
+        }
+        let a = Allocation {
+            ks_n_per_m: p.ks.clone(),
+            cs_ns_per_m: p.cs.clone(),
+        };
+        assert_eq!(ev.evaluate(&a).unwrap().pi, p.pi);
+    }
+}
+
 case! {
     fn the_model_front_is_non_dominated_and_its_extremes_match_long_single_index_searches() {
         let s = cheap_setup();
-        let (r, rater) = model_front(&s, 1);
+        let (r, rater) = model_front(&s, 20, 1);
         assert!(r.complete && r.points.len() >= 10, "{} points", r.points.len());
         assert_eq!((r.x_pi, r.y_pi), (1, 5));
-        for (i, p) in r.points.iter().enumerate() {
-            assert!(p.violation <= 0.0);
-            for (k, q) in r.points.iter().enumerate() {
-                assert!(
-                    i == k || !dominates([q.pi[0], q.pi[4]], [p.pi[0], p.pi[4]]),
-                    "point {k} dominates point {i}"
-                );
-            }
-            // The reported indexes are the allocation's, re-evaluated.
-            let a = Allocation { ks_n_per_m: p.ks.clone(), cs_ns_per_m: p.cs.clone() };
-            let again = Evaluator::new(&s.vehicle, &s.conditions, &s.constraints)
-                .unwrap()
-                .evaluate(&a)
-                .unwrap();
-            assert_eq!(again.pi, p.pi);
-        }
+        assert_a_feasible_non_dominated_front(&r, &s);
         let e0_1 = long_search(&rater, &s, 0);
         let e0_5 = long_search(&rater, &s, 4);
         let (first, last) = (&r.points[0], &r.points[r.points.len() - 1]);
@@ -269,12 +260,64 @@ case! {
     }
 }
 
+/// A cheap set-up in the paper's symmetric mode (12 variables) with the default search, so the
+/// study's e0 are its real optima: few harmonics and a short window make each evaluation
+/// cheap, no sweep.
+fn cheap_symmetric_setup() -> Setup {
+    let mut s = Setup::default();
+    s.conditions.road.harmonics = 16;
+    s.conditions.min_window_s = 4.0;
+    s.study.sweep = false;
+    s.study.history_points = 20;
+    s
+}
+
+case! {
+    fn the_fronts_ends_are_within_half_a_percent_of_the_studys_single_index_optima() {
+        // The study's single-index runs (its robust search: restarts and a polish) give e0 of
+        // the same set-up; the front's two ends are the best x and the best y it found, so
+        // they must reach those optima, and may not beat them by more than the same margin
+        // either (a front end far below e0 would mean the study missed).
+        let s = cheap_symmetric_setup();
+        #[cfg(not(target_arch = "wasm32"))]
+        let study = trackride::study::run_native(&s, 2).unwrap();
+        #[cfg(target_arch = "wasm32")]
+        let study = trackride::study::run_serial(&s).unwrap();
+        let e0 = study.e0.unwrap();
+        eprintln!("e0 {e0:?}, {} evaluations", study.singles.iter().flatten().map(|o| o.evaluations).sum::<usize>());
+        // A second pair natively; the wasm suite runs single-threaded and keeps to the default.
+        #[cfg(not(target_arch = "wasm32"))]
+        let pairs = [(1usize, 5usize), (3, 4)];
+        #[cfg(target_arch = "wasm32")]
+        let pairs = [(1usize, 5usize)];
+        for (xp, yp) in pairs {
+            let rater = ModelRater::for_setup(&s).unwrap();
+            let settings = FrontSettings { x_pi: xp, y_pi: yp, points: 20, ..FrontSettings::default() };
+            let mut d = FrontDriver::for_setup(&s, &settings, &rater, [&[], &[]]).unwrap();
+            #[cfg(not(target_arch = "wasm32"))]
+            trackride::front::run_native(&mut d, &rater, 2).unwrap();
+            #[cfg(target_arch = "wasm32")]
+            run_serial(&mut d, &rater).unwrap();
+            let r = d.report(|x| rater.allocation(x));
+            assert!(r.complete && r.points.len() >= 10, "{} points", r.points.len());
+            assert_a_feasible_non_dominated_front(&r, &s);
+            let (x, y) = (xp - 1, yp - 1);
+            let (first, last) = (&r.points[0], &r.points[r.points.len() - 1]);
+            let gap_x = (first.pi[x] - e0[x]) / e0[x];
+            let gap_y = (last.pi[y] - e0[y]) / e0[y];
+            eprintln!("PI{xp} vs PI{yp}: x end {:+.4} %, y end {:+.4} %", 100.0 * gap_x, 100.0 * gap_y);
+            assert!(gap_x.abs() <= 0.005, "PI{xp} end {} vs e0 {}", first.pi[x], e0[x]);
+            assert!(gap_y.abs() <= 0.005, "PI{yp} end {} vs e0 {}", last.pi[y], e0[y]);
+        }
+    }
+}
+
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn the_model_front_is_the_same_bits_on_one_and_on_two_threads() {
     let s = cheap_setup();
-    let (one, _) = model_front(&s, 1);
-    let (two, _) = model_front(&s, 2);
+    let (one, _) = model_front(&s, 20, 1);
+    let (two, _) = model_front(&s, 20, 2);
     assert_eq!(
         serde_json::to_string(&one).unwrap(),
         serde_json::to_string(&two).unwrap()

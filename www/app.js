@@ -34,6 +34,8 @@
 //   wasmMemory()      Promise of {main, driver, workers: [bytes per started worker]}: the byte size
 //                     of each wasm instance's memory (it grows in 64 KiB pages, never shrinks)
 //   weightPresets()   the user's saved weight presets
+//   front()           the trade-off front (front.js): {status, runs, progress, report, csv,
+//                     picked, error, wall_ms} of the current or last front
 import init, * as core from "./pkg/trackride.js";
 import { throttle } from "./dom.js";
 import { fmtCount, fmtDuration, fmtFixed } from "./format.js";
@@ -44,6 +46,7 @@ import { budgets, jobBudgetMs, jobStep } from "./budgets.js";
 import { DriverClient } from "./driver.js";
 import { BudgetExceeded, describe, InputProblem, toWire } from "./errors.js";
 import { WorkerPool } from "./pool.js";
+import { FrontPanel } from "./front.js";
 import { Presets } from "./presets.js";
 import { PHASE_TEXT, ProgressView } from "./progress.js";
 import { ProjectFiles } from "./project.js";
@@ -84,6 +87,8 @@ let progressView;
 let quick;
 /** The ride-limit table and the obstacle chart (ride.js). */
 let ride;
+/** The trade-off front (front.js). */
+let front;
 let current = null;
 /** A report from an imported project file, on screen until the next study starts. */
 let imported = null;
@@ -174,6 +179,7 @@ function setRunning(running) {
   form.setDisabled(running);
   presets.setBusy(running);
   project.setBusy(running);
+  front?.setStudyRunning(running);
   if (!running) {
     project.refresh();
     links.idle();
@@ -211,7 +217,7 @@ function statusFor(run, p) {
 }
 
 async function startRun() {
-  if (current?.status === "running") return;
+  if (current?.status === "running" || front?.busy) return;
   if (form.error) {
     form.focusError();
     return;
@@ -316,7 +322,21 @@ async function main() {
   // No empty dashes: the baseline's indexes, static loads and modes are there on load.
   quick.refresh(getSetup());
   ride = new RidePanel($("ride-body"), { pool });
-  form.onChange(({ error, info }) => {
+  // A front and a study never share the workers at once: each one's Cancel stops them all.
+  front = new FrontPanel($("front-body"), {
+    core,
+    module,
+    pool,
+    getSetup,
+    setSetup,
+    getReport: reportOnScreen,
+    quick,
+    canRun: () => !form.error,
+    onBusy: (busy) => ($("run-study").disabled = busy || Boolean(form.error)),
+    stateChanged,
+  });
+  form.onChange(({ error, info, setup }) => {
+    if (!error) front.syncFromSetup(setup);
     stateChanged();
     lastInfo = error ? null : info;
     updateCost();
@@ -383,4 +403,5 @@ window.trackride = {
     workers: await pool.memory(),
   }),
   weightPresets: () => presets.list(),
+  front: () => front?.state() ?? null,
 };

@@ -9,11 +9,15 @@
 //   finished}; cancel -> {progress}; snapshot -> {report, json}; probe {setup, count} -> jobs
 //   (the first jobs of a fresh study, for the cost estimate; the study is dropped);
 //   memory -> the byte size of this instance's wasm memory.
+// The trade-off front's driver (front.js runs it in a driver worker of its own) has the same
+// shape: front_start {setup, chunk} -> {batches, progress}; front_complete {id, ratings} ->
+//   {batches, progress, finished}; front_cancel -> {progress}; front_snapshot -> {report, csv}.
 // `error` is tagged as in errors.js. A call with `stall: true` (test hook) never returns.
 import { toWire } from "./errors.js";
-import init, { Study } from "./pkg/trackride.js";
+import init, { Front, Study } from "./pkg/trackride.js";
 
 let study = null;
+let front = null;
 let chunk = 1;
 let ready = null;
 /** The instance's linear memory, for the page's memory figures. */
@@ -45,6 +49,25 @@ const OPS = {
   memory() {
     return memory?.buffer.byteLength ?? 0;
   },
+  front_start({ setup, chunk: c }) {
+    front?.free();
+    front = null;
+    front = new Front(setup);
+    chunk = c;
+    return { batches: front.next_batches(chunk), progress: front.progress() };
+  },
+  front_complete({ id, ratings }) {
+    front.complete(id, ratings);
+    const finished = front.is_finished();
+    return { batches: finished ? [] : front.next_batches(chunk), progress: front.progress(), finished };
+  },
+  front_cancel() {
+    front.cancel();
+    return { progress: front.progress() };
+  },
+  front_snapshot() {
+    return front.snapshot();
+  },
   probe({ setup, count }) {
     const s = new Study(setup);
     try {
@@ -72,7 +95,9 @@ self.onmessage = (ev) => {
     try {
       const op = OPS[msg.op];
       if (!op) throw new Error(`unknown driver call ${msg.op}`);
-      if (!["start", "probe", "memory"].includes(msg.op) && !study) throw new Error(`driver call ${msg.op} before start`);
+      if (msg.op.startsWith("front_")) {
+        if (msg.op !== "front_start" && !front) throw new Error(`driver call ${msg.op} before front_start`);
+      } else if (!["start", "probe", "memory"].includes(msg.op) && !study) throw new Error(`driver call ${msg.op} before start`);
       postMessage({ type: "reply", req: msg.req, value: op(msg.args ?? {}) });
     } catch (e) {
       postMessage({ type: "reply", req: msg.req, error: toWire(e) });

@@ -88,6 +88,15 @@ export class WorkerPool {
   }
 
   /**
+   * Rates a trade-off front's batch of positions (front.js); resolves to {output: ratings,
+   * ms}. `setup` is the front's set-up, `key` names it: a worker receives it with its first
+   * batch of that key (a fresh worker after a crash receives it again).
+   */
+  front(positions, setup, key, { step, budgetMs }) {
+    return this.#enqueue({ kind: "front", positions, setup, key, step, budgetMs }, false);
+  }
+
+  /**
    * Test hook: the next task sent to a worker crashes it ("die"), fails with a fault
    * ("throw") or never returns ("stall"), and so do its next `times − 1` retries (times = 2
    * exhausts the retry; a stall is not retried, it times out).
@@ -168,7 +177,7 @@ export class WorkerPool {
 
   #spawn() {
     const worker = new Worker(this.#url, { type: "module" });
-    const slot = { id: this.#nextSlot++, worker, ready: false, busy: [], setupKey: null, timer: null, timed: null };
+    const slot = { id: this.#nextSlot++, worker, ready: false, busy: [], setupKey: null, frontKey: null, timer: null, timed: null };
     worker.onmessage = (ev) => this.#onMessage(slot, ev.data);
     worker.onerror = (ev) => {
       // Handled here: the pool replaces the worker, so the page need not see an uncaught error.
@@ -205,6 +214,12 @@ export class WorkerPool {
       if (slot.setupKey !== task.setupKey) {
         msg.setup = task.setup;
         slot.setupKey = task.setupKey;
+      }
+    } else if (task.kind === "front") {
+      msg = { type: "front", task: task.id, positions: task.positions };
+      if (slot.frontKey !== task.key) {
+        msg.setup = task.setup;
+        slot.frontKey = task.key;
       }
     } else if (task.kind === "ride") {
       msg = { type: "ride", task: task.id, op: task.op, setup: task.setup, args: task.args };

@@ -31,6 +31,8 @@ export class QuickCheck {
   #again = false;
   /** What the shown baseline check was computed for (refresh skips an unchanged set-up). */
   #shownKey = null;
+  /** The design `useDesign` sent, or null. */
+  #design = null;
 
   /**
    * @param {HTMLElement} root
@@ -47,6 +49,7 @@ export class QuickCheck {
       h("option", { value: "baseline" }, "baseline of the current set-up"),
       h("option", { value: "equal", disabled: true }, "equal-weights optimum (last study)"),
       h("option", { value: "expert", disabled: true }, "expert-weights optimum (last study)"),
+      h("option", { value: "design", disabled: true, hidden: true }, "design from the trade-off front"),
     );
     this.#method = h(
       "select",
@@ -72,10 +75,24 @@ export class QuickCheck {
     );
   }
 
+  /**
+   * Checks a design picked elsewhere (a point of the trade-off front): `{label, setup,
+   * allocation}`, the allocation under the set-up it was found for. Selects it and runs.
+   */
+  useDesign(design) {
+    this.#design = design;
+    const opt = this.#which.querySelector('option[value="design"]');
+    opt.textContent = design.label;
+    opt.disabled = false;
+    opt.hidden = false;
+    this.#which.value = "design";
+    this.run();
+  }
+
   /** Enables the optimum choices once a study has them. */
   setReport(report) {
     for (const opt of this.#which.options) {
-      if (opt.value !== "baseline") opt.disabled = !report?.[opt.value];
+      if (opt.value !== "baseline" && opt.value !== "design") opt.disabled = !report?.[opt.value];
     }
     if (this.#which.selectedOptions[0]?.disabled) this.#which.value = "baseline";
   }
@@ -104,7 +121,11 @@ export class QuickCheck {
     let setup = this.#getSetup();
     let allocation = null;
     const which = this.#which.value;
-    if (which !== "baseline") {
+    if (which === "design") {
+      if (!this.#design) return;
+      setup = this.#design.setup;
+      allocation = this.#design.allocation;
+    } else if (which !== "baseline") {
       const report = this.#getReport();
       const o = report?.[which];
       if (!o) return;

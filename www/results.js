@@ -13,8 +13,8 @@
 // the report grows; each part redraws only when its own inputs changed, and chart work goes
 // through a TaskQueue, one piece per task, so streaming results never block the page.
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
-import uPlot from "./vendor/uPlot.esm.js";
 import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
+import { allocationTable, drawAllocationBars } from "./allocation.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
 import { fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 
@@ -647,41 +647,8 @@ export class Results {
 
   #renderAllocationTable(report, wheels) {
     const has = Boolean(report?.equal && report?.expert);
-    const v = report?.setup?.vehicle;
-    const body = h("tbody");
-    for (let i = 0; i < wheels; i++) {
-      const cell = (x) => h("td", { class: "num" }, has ? fmt(x / 1e3) : dash);
-      body.append(
-        h(
-          "tr",
-          {},
-          h("th", { scope: "row" }, String(i + 1)),
-          h("td", {}, v ? (v.wheels[i].ly_m > 0 ? "left" : "right") : dash),
-          h("td", { class: "num" }, v ? fmtFixed(v.wheels[i].lz_m, 3) : dash),
-          cell(report?.baseline.ks[i]),
-          cell(report?.equal?.ks[i]),
-          cell(report?.expert?.ks[i]),
-          cell(report?.baseline.cs[i]),
-          cell(report?.equal?.cs[i]),
-          cell(report?.expert?.cs[i]),
-        ),
-      );
-    }
-    replaceChildren(
-      this.#el.alloc,
-      h(
-        "table",
-        { class: "data", id: "alloc-table" },
-        h("caption", { class: "sr-only" }, "Stiffness and damping per wheel"),
-        h(
-          "thead",
-          {},
-          h("tr", {}, h("td", { colspan: "3" }), h("th", { scope: "colgroup", colspan: "3" }, "ks (kN/m)"), h("th", { scope: "colgroup", colspan: "3" }, "cs (kN s/m)")),
-          h("tr", {}, ["wheel", "side", "lz (m)", "baseline", "equal", "expert", "baseline", "equal", "expert"].map((x) => h("th", { scope: "col" }, x))),
-        ),
-        body,
-      ),
-    );
+    const columns = ALLOCS.map((a) => ({ label: a, alloc: has ? (a === "baseline" ? report.baseline : report[a]) : null }));
+    replaceChildren(this.#el.alloc, allocationTable({ id: "alloc-table", caption: "Stiffness and damping per wheel", vehicle: report?.setup?.vehicle ?? null, wheels, columns }));
   }
 
   #renderModes(report, rows) {
@@ -743,30 +710,11 @@ export class Results {
   // ----------------------------------------------------------------- charts ---
 
   #drawAllocationCharts(report) {
-    const n = report.baseline.ks.length;
-    const xs = Array.from({ length: n }, (_, i) => i + 1);
-    for (const [chart, key, unit, label] of [
-      [this.#charts.ks, "ks", "kN/m", "ks (kN/m)"],
-      [this.#charts.cs, "cs", "kN s/m", "cs (kN s/m)"],
-    ]) {
-      const series = [xSeries("wheel")];
-      const data = [xs];
-      ALLOCS.forEach((a, k) => {
-        const src = a === "baseline" ? report.baseline : report[a];
-        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], unit, { fill: `${ALLOC_COLORS[a]}cc`, width: 0, paths: groupedBars(k), points: { show: false }, fillTo: 0 }));
-        data.push(src[key].map((v) => v / 1e3));
-      });
-      chart.draw(
-        `bars-${n}`,
-        {
-          series,
-          axes: [{ ...axes("wheel", label)[0], splits: () => xs, values: (u, s) => s.map((v) => String(v)) }, axes("wheel", label)[1]],
-          scales: { x: { time: false, range: [0.5, n + 0.5] }, y: { range: (u, min, max) => [0, max * 1.08] } },
-          cursor: { drag: { x: false, y: false } },
-        },
-        data,
-      );
-    }
+    drawAllocationBars(
+      this.#charts.ks,
+      this.#charts.cs,
+      ALLOCS.map((a) => ({ label: ALLOC_LABEL[a], color: ALLOC_COLORS[a], alloc: a === "baseline" ? report.baseline : report[a] })),
+    );
   }
 
   #drawConvergence(report) {
@@ -884,16 +832,4 @@ function stopText(reason) {
   if (reason === "Stalled") return "stalled";
   if (reason === "MaxIterations") return "limit";
   return "–";
-}
-
-// Three bars per wheel side by side: series k of three takes the k-th third of the slot.
-function groupedBars(k) {
-  const width = 0.26;
-  return uPlot.paths.bars({
-    size: [1, Infinity],
-    disp: {
-      x0: { unit: 3, values: (u) => u.data[0].map((x) => x - 1.5 * width + k * width) },
-      size: { unit: 3, values: () => [width * 0.95] },
-    },
-  });
 }

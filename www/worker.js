@@ -4,6 +4,8 @@
 //   in:  {type: "job", task, job, setup?}            -> out {type: "done", task, output, ms}
 //   in:  {type: "simulate", task, setup, allocation, method} -> out {type: "done", task, output, ms}
 //   in:  {type: "ride", task, op, setup, args}        -> out {type: "done", task, output, ms} (ride.js)
+//   in:  {type: "front", task, positions, setup?}  -> out {type: "done", task, output, ms} (the
+//        ratings of a trade-off front's batch; `setup` rides along with a new front's first batch)
 //   in:  {type: "memory", req}                       -> out {type: "memory", req, bytes}
 //   in:  {type: "bench", task, min_ms}               -> out {type: "done", task, output, ms}
 //        (scripts/bench-web: the steady evaluator's rates in this one worker)
@@ -13,9 +15,10 @@
 //   the task with a fault, or never answer (spin until the pool's budget terminates it)
 // `setup` rides along with a job only when the pool knows this worker has not seen it yet.
 import { toWire } from "./errors.js";
-import init, { Runner, bench_steady, ride_task, simulate } from "./pkg/trackride.js";
+import init, { FrontRater, Runner, bench_steady, ride_task, simulate } from "./pkg/trackride.js";
 
 let runner = null;
+let frontRater = null;
 let ready = null;
 /** The instance's linear memory: its size is what a long session must not keep growing. */
 let memory = null;
@@ -45,6 +48,14 @@ function handle(msg) {
         runner.set_setup(msg.setup);
       }
       output = runner.run(msg.job);
+    } else if (msg.type === "front") {
+      if (msg.setup) {
+        frontRater?.free();
+        frontRater = null;
+        frontRater = new FrontRater(msg.setup);
+      }
+      if (!frontRater) throw new Error("a front batch before the front's set-up");
+      output = frontRater.rate(msg.positions);
     } else if (msg.type === "bench") {
       output = bench_steady(msg.min_ms);
     } else if (msg.type === "ride") {

@@ -1,10 +1,8 @@
 //! The `front` command: the trade-off front of two indexes, on one condition or a duty cycle.
 
 use super::{parse_u64, Failure};
-use crate::duty::{parse_duty_json, DutyEvaluator};
-use crate::front::{run_native, FrontDriver, FrontReport, FrontSettings, ModelRater, Rater};
+use crate::front::{run_native, FrontDriver, FrontReport, FrontSettings, ModelRater};
 use crate::indexes::{NAMES, UNITS};
-use crate::response::Evaluator;
 use crate::setup::Setup;
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -23,7 +21,6 @@ fn parse_index(flag: &str, s: &str) -> Result<usize, Failure> {
 /// The front's own flags; everything else goes to the study's set-up parser.
 struct FrontArgs {
     settings: FrontSettings,
-    duty: Option<String>,
     csv: Option<String>,
     rest: Vec<String>,
 }
@@ -31,7 +28,6 @@ struct FrontArgs {
 fn split_args(args: &[String]) -> Result<FrontArgs, Failure> {
     let mut out = FrontArgs {
         settings: FrontSettings::default(),
-        duty: None,
         csv: None,
         rest: Vec::new(),
     };
@@ -56,7 +52,6 @@ fn split_args(args: &[String]) -> Result<FrontArgs, Failure> {
             "--points" => {
                 out.settings.points = parse_u64("--points", &value(inline)?, 1000)? as usize
             }
-            "--duty" => out.duty = Some(value(inline)?),
             "--csv" => out.csv = Some(value(inline)?),
             "--weights" | "--sweep" => {
                 return Err(Failure::Usage(format!(
@@ -86,69 +81,33 @@ fn flag_of(field: &str) -> &str {
     }
 }
 
-/// Builds the rater (one condition, or the duty cycle over the setup's conditions).
-fn rater(setup: &Setup, duty_path: Option<&str>) -> Result<ModelRater, Failure> {
-    Ok(match duty_path {
-        None => ModelRater::Single {
-            evaluator: Box::new(Evaluator::new(
-                &setup.vehicle,
-                &setup.conditions,
-                &setup.constraints,
-            )?),
-            design: setup.design.clone(),
-        },
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| Failure::Usage(format!("--duty: cannot read {path}: {e}")))?;
-            let duty = parse_duty_json(&text)
-                .map_err(|e| Failure::Usage(format!("--duty {path}: {e}")))?;
-            let ev =
-                DutyEvaluator::new(&setup.vehicle, &setup.conditions, &duty, &setup.constraints)
-                    .map_err(|e| Failure::Usage(format!("--duty {path}: {e}")))?;
-            ModelRater::Duty {
-                evaluator: Box::new(ev),
-                design: setup.design.clone(),
-                vehicle: Box::new(setup.vehicle.clone()),
-            }
-        }
-    })
-}
-
-/// Computes a front for a setup: the library call the CLI makes.
+/// Computes a front for a setup: the library call the CLI makes. The front rates every
+/// point as the study of the same set-up would (its sized window, its duty cycle), so its
+/// ends are that study's single-index optima.
 pub fn compute_front(
     setup: &Setup,
     settings: &FrontSettings,
-    rater: &ModelRater,
     threads: usize,
 ) -> Result<FrontReport, Failure> {
-    let base_alloc = setup.design.baseline(&setup.vehicle);
-    let base_pos = setup.design.position(&setup.vehicle, &base_alloc);
-    let base_rating = rater.rate(&base_pos);
-    let mut driver = FrontDriver::new(
-        settings,
-        &setup.pso,
-        &setup.design.bounds(&setup.vehicle),
-        setup.conditions.seed,
-        &base_pos,
-        base_rating,
-        [&[], &[]],
-    )?;
-    run_native(&mut driver, rater, threads)?;
+    let rater = ModelRater::for_setup(setup)?;
+    let mut driver = FrontDriver::for_setup(setup, settings, &rater, [&[], &[]])?;
+    run_native(&mut driver, &rater, threads)?;
     Ok(driver.report(|x| rater.allocation(x)))
 }
 
 pub fn front(args: &[String]) -> Result<(), Failure> {
     let fa = split_args(args)?;
     // `--csv` never reaches the study parser here: split_args takes it (a file of points).
+    // `--duty` does: it is a set-up flag, as for the study.
     let super::study::StudyArgs {
-        setup,
+        mut setup,
         threads,
         json,
         ..
     } = super::study::parse_study(&fa.rest)?;
-    let rater = rater(&setup, fa.duty.as_deref())?;
+    setup.front = Some(fa.settings.clone());
     let t = Instant::now();
-    let report = compute_front(&setup, &fa.settings, &rater, threads)?;
+    let report = compute_front(&setup, &fa.settings, threads)?;
     let secs = t.elapsed().as_secs_f64();
     if let Some(path) = json {
         let text = serde_json::to_string(&report)
@@ -157,41 +116,20 @@ pub fn front(args: &[String]) -> Result<(), Failure> {
             .map_err(|e| Failure::Io(format!("cannot write {path}: {e}")))?;
     }
     if let Some(path) = &fa.csv {
-        std::fs::write(path, front_csv(&report))
+        std::fs::write(path, crate::share::front_csv(&report))
             .map_err(|e| Failure::Io(format!("cannot write {path}: {e}")))?;
     }
-    print!("{}", front_text(&report, &setup, fa.duty.as_deref()));
+    print!("{}", front_text(&report, &setup));
     println!("\nwall time {secs:.2} s on {threads} thread(s)");
     Ok(())
 }
 
-/// The front as CSV: one row per point, the five indexes then the allocation.
-pub fn front_csv(r: &FrontReport) -> String {
-    let mut s = String::new();
-    let wheels = r.points.first().map_or(0, |p| p.ks.len());
-    let mut head: Vec<String> = (0..5)
-        .map(|j| format!("PI{} ({})", j + 1, UNITS[j]))
-        .collect();
-    head.push("violation (m)".into());
-    head.extend((1..=wheels).map(|i| format!("ks{i} (N/m)")));
-    head.extend((1..=wheels).map(|i| format!("cs{i} (N s/m)")));
-    let _ = writeln!(s, "{}", head.join(","));
-    for p in &r.points {
-        let mut row: Vec<String> = p.pi.iter().map(|v| format!("{v}")).collect();
-        row.push(format!("{}", p.violation));
-        row.extend(p.ks.iter().map(|v| format!("{v}")));
-        row.extend(p.cs.iter().map(|v| format!("{v}")));
-        let _ = writeln!(s, "{}", row.join(","));
-    }
-    s
-}
-
-fn front_text(r: &FrontReport, setup: &Setup, duty: Option<&str>) -> String {
+fn front_text(r: &FrontReport, setup: &Setup) -> String {
     let mut s = String::new();
     let (x, y) = (r.x_pi - 1, r.y_pi - 1);
     let c = &setup.conditions;
-    let on = match duty {
-        Some(path) => format!("duty cycle {path}"),
+    let on = match &setup.duty {
+        Some(d) => format!("duty cycle of {} conditions", d.conditions.len()),
         None => format!("road {} at {} km/h", c.road.spectrum.label(), c.speed_kmh),
     };
     let _ = writeln!(

@@ -1,7 +1,9 @@
-//! CSV exports of a study report: Table 3, the allocations and the speed sweep (RFC 4180, CRLF line ends,
+//! CSV exports of a study report (Table 3, the allocations and the speed sweep) and of a
+//! trade-off front (RFC 4180, CRLF line ends,
 //! ASCII only, every number in shortest round-trip form so a spreadsheet reads the report's
 //! exact bits).
 
+use crate::front::FrontReport;
 use crate::indexes::UNITS;
 use crate::study::StudyReport;
 use std::fmt::Write as _;
@@ -84,6 +86,33 @@ pub fn sweep_csv(report: &StudyReport) -> Option<String> {
         }
     }
     Some(out)
+}
+
+/// The trade-off front as CSV: one row per point, x ascending, with PI1..PI5, the
+/// constraint violation (m, ≤ 0 feasible), then each wheel's ks (N/m) and cs (N s/m).
+/// `trackride front --csv` writes it and the page's download is it.
+pub fn front_csv(report: &FrontReport) -> String {
+    let wheels = report.points.first().map_or(0, |p| p.ks.len());
+    let mut out = String::from("point");
+    for j in 0..5 {
+        let _ = write!(out, ",PI{} ({})", j + 1, csv_unit(j));
+    }
+    out.push_str(",violation (m)");
+    for i in 1..=wheels {
+        let _ = write!(out, ",ks{i} (N/m)");
+    }
+    for i in 1..=wheels {
+        let _ = write!(out, ",cs{i} (N s/m)");
+    }
+    out.push_str("\r\n");
+    for (k, p) in report.points.iter().enumerate() {
+        let _ = write!(out, "{}", k + 1);
+        for v in p.pi.iter().chain([&p.violation]).chain(&p.ks).chain(&p.cs) {
+            let _ = write!(out, ",{v}");
+        }
+        out.push_str("\r\n");
+    }
+    out
 }
 
 /// The index units in ASCII, so the CSV opens the same in any spreadsheet.

@@ -60,7 +60,7 @@ pub mod csv;
 pub mod fragment;
 pub mod project;
 
-pub use csv::{sweep_csv, table3_csv};
+pub use csv::{front_csv, sweep_csv, table3_csv};
 pub use fragment::{
     decode_fragment, encode_expert_table, encode_fragment, encode_setup, encode_weights, Fragment,
     LINK_WEIGHT_MAX, LINK_WEIGHT_MIN, MAX_FRAGMENT_BYTES, MAX_WEIGHT_CHARS, MAX_WEIGHT_DIGITS,

@@ -313,6 +313,93 @@ pub fn evaluations_at_most(setup: &Setup) -> usize {
     searches(setup) * run_plan(setup, first_pass_allowance(setup)).most_evaluations()
 }
 
+/// The swarms of search `r`'s round `round` from `start` (its structured starts), each with
+/// its polish cap: one swarm for the paper's search; for the robust one, its restarts, each
+/// from a Latin hypercube with the structured starts and the box's corners dealt among them.
+fn restart_swarms(
+    setup: &Setup,
+    r: usize,
+    start: &[Vec<f64>],
+    round: u64,
+    allowance: Option<usize>,
+) -> Result<Vec<(Swarm, usize)>, InputError> {
+    let bounds = setup.design.bounds(&setup.vehicle);
+    let search = &setup.search;
+    let mut swarms = Vec::new();
+    match search.method {
+        SearchMethod::Paper => {
+            let seed = run_seed(setup.conditions.seed, r, round);
+            let n = setup.pso.particles;
+            let swarm = Swarm::with_seeds(
+                setup.pso.clone(),
+                bounds,
+                seed,
+                &start[..start.len().min(n)],
+            )?;
+            swarms.push((swarm, 0));
+        }
+        SearchMethod::Robust => {
+            let plan = run_plan(&setup, allowance);
+            let settings = PsoSettings {
+                max_iterations: plan.generations,
+                ..search.restart_settings(&setup.pso)
+            };
+            let restarts = plan.restarts;
+            let n = settings.particles;
+            let d = bounds.dimension();
+            let g = d / 2;
+            let corner = |ks_hi: bool, cs_hi: bool| -> Vec<f64> {
+                (0..d)
+                    .map(|j| {
+                        let hi = if j < g { ks_hi } else { cs_hi };
+                        if hi {
+                            bounds.hi[j]
+                        } else {
+                            bounds.lo[j]
+                        }
+                    })
+                    .collect()
+            };
+            let mut structured: Vec<Vec<f64>> = start.to_vec();
+            structured.extend([
+                corner(false, false),
+                corner(true, true),
+                corner(false, true),
+                corner(true, false),
+            ]);
+            let polish_cap = plan.polish_cap;
+            let every = search.structured_starts_every_restart;
+            for b in 0..restarts {
+                let seed = run_seed(setup.conditions.seed, r, round + 2 * b as u64);
+                let mut initial = latin_hypercube(&bounds, n, run_seed(seed, 7, 0));
+                let mine: Vec<&Vec<f64>> = if every {
+                    structured.iter().collect()
+                } else {
+                    structured.iter().skip(b).step_by(restarts).collect()
+                };
+                for (slot, x) in initial.iter_mut().zip(mine) {
+                    slot.clone_from(x);
+                }
+                let swarm = Swarm::with_seeds(settings.clone(), bounds.clone(), seed, &initial)?
+                    .with_stall_guard();
+                swarms.push((swarm, polish_cap));
+            }
+        }
+    }
+    Ok(swarms)
+}
+
+/// The first-pass swarms of the study's single-index search for PI_{index+1} (0-based
+/// `index`), with their polish caps: the same seeds, starts and plan as the study's own e0
+/// search, so a search built from them (the trade-off front's anchors) finds at least that
+/// first pass's e0.
+pub fn single_index_swarms(setup: &Setup, index: usize) -> Result<Vec<(Swarm, usize)>, InputError> {
+    let base = setup
+        .design
+        .position(&setup.vehicle, &setup.design.baseline(&setup.vehicle));
+    restart_swarms(setup, index, &[base], 0, first_pass_allowance(setup))
+}
+
 fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
     Branch {
         swarm,
@@ -631,70 +718,10 @@ impl StudyDriver {
         round: u64,
         allowance: Option<usize>,
     ) -> Result<(), InputError> {
-        let bounds = self.setup.design.bounds(&self.setup.vehicle);
-        let search = &self.setup.search;
-        let mut branches = Vec::new();
-        match search.method {
-            SearchMethod::Paper => {
-                let seed = run_seed(self.setup.conditions.seed, r, round);
-                let n = self.setup.pso.particles;
-                let swarm = Swarm::with_seeds(
-                    self.setup.pso.clone(),
-                    bounds,
-                    seed,
-                    &start[..start.len().min(n)],
-                )?;
-                branches.push(new_branch(swarm, 0));
-            }
-            SearchMethod::Robust => {
-                let plan = run_plan(&self.setup, allowance);
-                let settings = PsoSettings {
-                    max_iterations: plan.generations,
-                    ..search.restart_settings(&self.setup.pso)
-                };
-                let restarts = plan.restarts;
-                let n = settings.particles;
-                let d = bounds.dimension();
-                let g = d / 2;
-                let corner = |ks_hi: bool, cs_hi: bool| -> Vec<f64> {
-                    (0..d)
-                        .map(|j| {
-                            let hi = if j < g { ks_hi } else { cs_hi };
-                            if hi {
-                                bounds.hi[j]
-                            } else {
-                                bounds.lo[j]
-                            }
-                        })
-                        .collect()
-                };
-                let mut structured: Vec<Vec<f64>> = start.to_vec();
-                structured.extend([
-                    corner(false, false),
-                    corner(true, true),
-                    corner(false, true),
-                    corner(true, false),
-                ]);
-                let polish_cap = plan.polish_cap;
-                let every = search.structured_starts_every_restart;
-                for b in 0..restarts {
-                    let seed = run_seed(self.setup.conditions.seed, r, round + 2 * b as u64);
-                    let mut initial = latin_hypercube(&bounds, n, run_seed(seed, 7, 0));
-                    let mine: Vec<&Vec<f64>> = if every {
-                        structured.iter().collect()
-                    } else {
-                        structured.iter().skip(b).step_by(restarts).collect()
-                    };
-                    for (slot, x) in initial.iter_mut().zip(mine) {
-                        slot.clone_from(x);
-                    }
-                    let swarm =
-                        Swarm::with_seeds(settings.clone(), bounds.clone(), seed, &initial)?
-                            .with_stall_guard();
-                    branches.push(new_branch(swarm, polish_cap));
-                }
-            }
-        }
+        let branches = restart_swarms(&self.setup, r, start, round, allowance)?
+            .into_iter()
+            .map(|(swarm, polish_cap)| new_branch(swarm, polish_cap))
+            .collect();
         let run = &mut self.runs[r];
         if !run.branches.is_empty() {
             let h = run.history();

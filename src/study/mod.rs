@@ -21,7 +21,8 @@ mod native;
 mod report;
 
 pub use driver::{
-    evaluations_at_most, Phase, Progress, RunState, StageProgress, StudyDriver, RUN_NAMES,
+    evaluations_at_most, single_index_swarms, Phase, Progress, RunState, StageProgress,
+    StudyDriver, RUN_NAMES,
 };
 pub use job::{Job, JobOutput, JobRunner, Responses, Task};
 #[cfg(not(target_arch = "wasm32"))]
