@@ -323,3 +323,24 @@ fn the_model_front_is_the_same_bits_on_one_and_on_two_threads() {
         serde_json::to_string(&two).unwrap()
     );
 }
+
+case! {
+    fn the_front_settings_travel_in_links_and_project_files_and_old_ones_still_read() {
+        use trackride::share::{decode_fragment, decode_project, decode_setup_json, encode_project, encode_setup};
+        let mut s = Setup::default();
+        // Without front settings the set-up's JSON has no `front` key: older links, project
+        // files and digests are unchanged.
+        let plain = serde_json::to_string(&s).unwrap();
+        assert!(!plain.contains("\"front\""));
+        assert_eq!(decode_setup_json(&plain).unwrap().front, None);
+        s.front = Some(FrontSettings { x_pi: 3, y_pi: 4, points: 42, ..FrontSettings::default() });
+        let link = encode_setup(&s);
+        assert_eq!(decode_fragment(&link).unwrap().setup.unwrap(), s);
+        let (back, report) = decode_project(&encode_project(&s, None)).unwrap();
+        assert_eq!((back, report), (s.clone(), None));
+        // Bad front settings in a link are refused by field.
+        s.front = Some(FrontSettings { points: 7, ..FrontSettings::default() });
+        let e = decode_fragment(&encode_setup(&s)).unwrap_err();
+        assert!(e.field.ends_with("front.points"), "{}", e.field);
+    }
+}

@@ -147,7 +147,7 @@ class FrontRun {
   #dispatch(batch) {
     this.#inFlight += 1;
     const n = batch.positions.length;
-    const what = batch.run < 2 ? `the ${batch.run === 0 ? "x" : "y"} anchor search` : `sweep search ${batch.run - 1}`;
+    const what = `search ${batch.run + 1}`;
     this.#pool
       .front(batch.positions, this.setup, this.#key, { step: `rating ${n} design${n === 1 ? "" : "s"} for ${what} of the front`, budgetMs: budgets.jobMs + budgets.perAllocationMs * n })
       .then(
