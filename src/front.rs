@@ -325,7 +325,7 @@ pub enum Goal {
 /// search polishing the swarm's best.
 #[derive(Debug, Clone)]
 enum Optimizer {
-    Swarm(Swarm),
+    Swarm(Box<Swarm>),
     Pattern(PatternSearch),
 }
 
@@ -891,7 +891,7 @@ impl Search {
     fn new(goal: Goal, swarm: Swarm) -> Search {
         Search {
             goal,
-            swarm: Optimizer::Swarm(swarm),
+            swarm: Optimizer::Swarm(Box::new(swarm)),
             polish: None,
             results: Vec::new(),
             outstanding: 0,

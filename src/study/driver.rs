@@ -339,7 +339,7 @@ fn restart_swarms(
             swarms.push((swarm, 0));
         }
         SearchMethod::Robust => {
-            let plan = run_plan(&setup, allowance);
+            let plan = run_plan(setup, allowance);
             let settings = PsoSettings {
                 max_iterations: plan.generations,
                 ..search.restart_settings(&setup.pso)
