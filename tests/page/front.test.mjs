@@ -65,8 +65,12 @@ test("trade-off front: compute, hover, pick, use, export, and the same front fro
     assert.ok(p.violation <= 0);
     if (i > 0) assert.ok(p.pi[0] > r.points[i - 1].pi[0] && p.pi[4] < r.points[i - 1].pi[4], `point ${i + 1}`);
   }
-  assert.ok(r.hypervolume > 0);
   assert.deepEqual(r.reference, [r.baseline_pi[0], r.baseline_pi[4]]);
+  // The hypervolume, recomputed here: the staircase of the points inside the reference box.
+  const inside = r.points.filter((p) => p.pi[0] < r.reference[0] && p.pi[4] < r.reference[1]);
+  const area = inside.reduce((a, p, i) => a + ((inside[i + 1]?.pi[0] ?? r.reference[0]) - p.pi[0]) * (r.reference[1] - p.pi[4]), 0);
+  assert.ok(Math.abs(area - r.hypervolume) <= 1e-12 * Math.max(area, 1), `hypervolume ${r.hypervolume} vs ${area}`);
+  assert.equal(r.hypervolume > 0, inside.length > 0);
   assert.match(await page.textContent("#front-summary"), /Hypervolume against the baseline/);
 
   await t.test("hovering a point shows its indexes, clicking it shows its allocation", async () => {
