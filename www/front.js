@@ -215,9 +215,9 @@ export class FrontPanel {
   #runs = 0;
   #studyRunning = false;
   #el = {};
-  #chart;
-  #ksChart;
-  #csChart;
+  #chart = null;
+  #ksChart = null;
+  #csChart = null;
   /** The shown front: {report, csv, setup}; null before the first. */
   #shown = null;
   #picked = null;
@@ -263,13 +263,10 @@ export class FrontPanel {
     el.pointHead = h("h3", { id: "front-point-h" }, "Chosen point");
     el.pointText = h("p", { class: "note", id: "front-point" }, "Click a point of the front (or choose one above) to see its allocation.");
     el.alloc = h("div", { class: "table-wrap" });
-    const chartBox = h("div", {});
-    this.#chart = new Chart(chartBox, { title: "Trade-off front", description: "Scatter of the front's points, with the baseline and the study's optima", fileName: "trackride-front", size: "lg", legendLines: 2 });
-    this.#chart.placeholder.textContent = "Appears when the front is computed.";
-    const bars = h("div", { class: "chart-grid two" });
-    this.#ksChart = new Chart(bars, { title: "ks per wheel: chosen point and baseline", description: "Bar chart of ks per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-ks", size: "sm", legendLines: 2 });
-    this.#csChart = new Chart(bars, { title: "cs per wheel: chosen point and baseline", description: "Bar chart of cs per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-cs", size: "sm", legendLines: 2 });
-    for (const c of [this.#ksChart, this.#csChart]) c.placeholder.textContent = "Appears when a point is chosen.";
+    // The charts are made when there is something to draw: a page without a front has no
+    // empty chart boxes.
+    el.chartBox = h("div", {});
+    el.bars = h("div", { class: "chart-grid two" });
     replaceChildren(
       root,
       h(
@@ -285,13 +282,13 @@ export class FrontPanel {
       el.progress,
       el.status,
       el.summary,
-      chartBox,
+      el.chartBox,
       el.hover,
       h("div", { class: "front-controls quick-controls" }, h("div", { class: "field" }, h("label", { for: "front-pick" }, "Point"), el.pick), el.use, el.csv),
       el.pointHead,
       el.pointText,
       el.alloc,
-      bars,
+      el.bars,
     );
     this.#renderAllocation(null);
     this.syncFromSetup(getSetup());
@@ -320,7 +317,7 @@ export class FrontPanel {
 
   /** Where point k of the front is drawn, in client coordinates (scrolled into view first). */
   #pointOnScreen(k) {
-    const u = this.#chart.plot;
+    const u = this.#chart?.plot;
     const report = this.#shown?.report;
     if (!u || !report?.points[k]) return null;
     u.over.scrollIntoView({ block: "center" });
@@ -403,7 +400,7 @@ export class FrontPanel {
     this.#run = run;
     this.#shown = null;
     this.#picked = null;
-    this.#chart.clear("Appears when the front is computed.");
+    this.#chart?.clear("Appears when the front is computed.");
     this.#renderAllocation(null);
     this.#el.summary.textContent = "";
     this.#el.csv.disabled = true;
@@ -498,6 +495,7 @@ export class FrontPanel {
       ),
     ];
     const key = `${report.x_pi}|${report.y_pi}|${groups.map((g) => g[0]).join("|")}|${xs.length}`;
+    this.#chart ??= new Chart(this.#el.chartBox, { title: "Trade-off front", description: "Scatter of the front's points, with the baseline and the study's optima", fileName: "trackride-front", size: "lg", legendLines: 2 });
     this.#chart.draw(
       key,
       {
@@ -571,12 +569,14 @@ export class FrontPanel {
     ];
     replaceChildren(this.#el.alloc, allocationTable({ id: "front-alloc-table", caption: "Stiffness and damping per wheel of the chosen point and the baseline", vehicle: setup.vehicle, wheels, columns }));
     if (point) {
+      this.#ksChart ??= new Chart(this.#el.bars, { title: "ks per wheel: chosen point and baseline", description: "Bar chart of ks per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-ks", size: "sm", legendLines: 2 });
+      this.#csChart ??= new Chart(this.#el.bars, { title: "cs per wheel: chosen point and baseline", description: "Bar chart of cs per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-cs", size: "sm", legendLines: 2 });
       drawAllocationBars(this.#ksChart, this.#csChart, [
         { label: "baseline", color: ALLOC_COLORS.baseline, alloc: baseline },
         { label: `point ${k + 1}`, color: PICK_COLOR, alloc: columns[1].alloc },
       ]);
     } else {
-      for (const c of [this.#ksChart, this.#csChart]) c.clear("Appears when a point is chosen.");
+      for (const c of [this.#ksChart, this.#csChart]) c?.clear("Appears when a point is chosen.");
     }
   }
 
