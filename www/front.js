@@ -495,7 +495,7 @@ export class FrontPanel {
       ),
     ];
     const key = `${report.x_pi}|${report.y_pi}|${groups.map((g) => g[0]).join("|")}|${xs.length}`;
-    this.#chart ??= new Chart(this.#el.chartBox, { title: "Trade-off front", description: "Scatter of the front's points, with the baseline and the study's optima", fileName: "trackride-front", size: "lg", legendLines: 2 });
+    this.#chart ??= new Chart(this.#el.chartBox, { title: "Trade-off front", description: "Scatter of the front's points, with the baseline and the study's optima", fileName: "trackride-front", size: "lg", legendLines: 2, onDemand: true });
     this.#chart.draw(
       key,
       {
@@ -569,8 +569,8 @@ export class FrontPanel {
     ];
     replaceChildren(this.#el.alloc, allocationTable({ id: "front-alloc-table", caption: "Stiffness and damping per wheel of the chosen point and the baseline", vehicle: setup.vehicle, wheels, columns }));
     if (point) {
-      this.#ksChart ??= new Chart(this.#el.bars, { title: "ks per wheel: chosen point and baseline", description: "Bar chart of ks per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-ks", size: "sm", legendLines: 2 });
-      this.#csChart ??= new Chart(this.#el.bars, { title: "cs per wheel: chosen point and baseline", description: "Bar chart of cs per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-cs", size: "sm", legendLines: 2 });
+      this.#ksChart ??= new Chart(this.#el.bars, { title: "ks per wheel: chosen point and baseline", description: "Bar chart of ks per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-ks", size: "sm", legendLines: 2, onDemand: true });
+      this.#csChart ??= new Chart(this.#el.bars, { title: "cs per wheel: chosen point and baseline", description: "Bar chart of cs per wheel for the baseline and the chosen point of the front", fileName: "trackride-front-cs", size: "sm", legendLines: 2, onDemand: true });
       drawAllocationBars(this.#ksChart, this.#csChart, [
         { label: "baseline", color: ALLOC_COLORS.baseline, alloc: baseline },
         { label: `point ${k + 1}`, color: PICK_COLOR, alloc: columns[1].alloc },
