@@ -114,6 +114,17 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
             iters.join(" ")
         );
     }
+    // The trade-off front of the default condition (docs/MODEL.md §8b).
+    let threads = threads_available();
+    let settings = crate::front::FrontSettings::default();
+    let t = Instant::now();
+    let f = super::front::compute_front(&setup, &settings, threads)?;
+    println!(
+        "default front ({} points) on {threads} thread(s): {:.2} s (target ≤ 20 s on 2 threads); {} steady evaluations",
+        settings.points,
+        t.elapsed().as_secs_f64(),
+        f.evaluations
+    );
     Ok(())
 }
 
