@@ -18,6 +18,7 @@ import init, { Front, Study } from "./pkg/trackride.js";
 
 let study = null;
 let front = null;
+let frontChunk = 1;
 let chunk = 1;
 let ready = null;
 /** The instance's linear memory, for the page's memory figures. */
@@ -53,13 +54,13 @@ const OPS = {
     front?.free();
     front = null;
     front = new Front(setup);
-    chunk = c;
-    return { batches: front.next_batches(chunk), progress: front.progress() };
+    frontChunk = c;
+    return { batches: front.next_batches(frontChunk), progress: front.progress() };
   },
   front_complete({ id, ratings }) {
     front.complete(id, ratings);
     const finished = front.is_finished();
-    return { batches: finished ? [] : front.next_batches(chunk), progress: front.progress(), finished };
+    return { batches: finished ? [] : front.next_batches(frontChunk), progress: front.progress(), finished };
   },
   front_cancel() {
     front.cancel();
