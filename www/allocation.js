@@ -1,8 +1,7 @@
 // An allocation per wheel, as a table and as grouped bars: the results draw the baseline with
 // the equal and expert optima, the trade-off front draws the baseline with a chosen point of
 // the front. Both call these, so the two views read the same.
-import uPlot from "./vendor/uPlot.esm.js";
-import { axes, line, xSeries } from "./charts.js";
+import { axes, groupedBars, line, xSeries } from "./charts.js";
 import { h } from "./dom.js";
 import { fmt, fmtFixed } from "./format.js";
 
@@ -72,16 +71,4 @@ export function drawAllocationBars(ksChart, csChart, columns) {
       data,
     );
   }
-}
-
-// `count` bars per wheel side by side: series k takes the k-th share of 78 % of the slot.
-function groupedBars(k, count) {
-  const width = 0.78 / count;
-  return uPlot.paths.bars({
-    size: [1, Infinity],
-    disp: {
-      x0: { unit: 3, values: (u) => u.data[0].map((x) => x - (count / 2) * width + k * width) },
-      size: { unit: 3, values: () => [width * 0.95] },
-    },
-  });
 }

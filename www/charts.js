@@ -56,6 +56,21 @@ export function xSeries(label, unit = "") {
   return { label, value: (u, v) => (v == null ? "–" : `${fmt(v)}${unit ? ` ${unit}` : ""}`) };
 }
 
+/**
+ * uPlot paths for grouped bars: `count` series side by side at each x, series `k` taking the
+ * k-th share of 78 % of the slot (x values one apart).
+ */
+export function groupedBars(k, count) {
+  const width = 0.78 / count;
+  return uPlot.paths.bars({
+    size: [1, Infinity],
+    disp: {
+      x0: { unit: 3, values: (u) => u.data[0].map((x) => x - (count / 2) * width + k * width) },
+      size: { unit: 3, values: () => [width * 0.95] },
+    },
+  });
+}
+
 export class Chart {
   #u = null;
   #key = null;

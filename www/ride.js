@@ -4,14 +4,13 @@
 // obstacle response (driver acceleration over a half-round) drawn with uPlot. Everything is
 // computed by the core in a pool worker (ride_task), never on this thread.
 import { budgets } from "./budgets.js";
-import { Chart } from "./charts.js";
+import { ALLOC_COLORS, axes, Chart, groupedBars, line, xSeries } from "./charts.js";
 import { h, replaceChildren } from "./dom.js";
 import { describe } from "./errors.js";
 import { fmt, fmtFixed } from "./format.js";
 
 const ROADS = ["paved", "gobi", "rough", "gravel"];
 const RUNS = ["baseline", "equal", "expert"];
-const COLORS = { baseline: "#777", equal: "#1f77b4", expert: "#d62728" };
 /** The legacy obstacle peak limit (g). */
 const SHOCK_LIMIT_G = 2.5;
 
@@ -33,6 +32,7 @@ export class RidePanel {
   #report = null;
   #table;
   #bars;
+  #barsChart;
   #status;
   #shockStatus;
   #chart;
@@ -45,7 +45,7 @@ export class RidePanel {
     this.#pool = pool;
     this.#status = h("p", { class: "note", id: "ride-limit-status", "aria-live": "polite" }, "Ride-limited speeds appear after a study.");
     this.#table = h("div", { id: "ride-limit-table", class: "table-wrap" });
-    this.#bars = h("canvas", { id: "ride-limit-bars", width: 640, height: 220, role: "img", "aria-label": "Ride-limited speed at 6 W, per road and allocation" });
+    this.#bars = h("div", { id: "ride-limit-bars" });
     this.#height = h("select", { id: "shock-height" }, ...[4, 6, 8, 10, 12].map((x) => h("option", { value: String(x), selected: x === 8 }, `${x} in`)));
     this.#speed = h("input", { id: "shock-speed", type: "number", min: "0.1", max: "150", step: "0.5", value: "20" });
     this.#which = h("select", { id: "shock-alloc" }, ...RUNS.map((r) => h("option", { value: r, disabled: r !== "baseline" }, r)));
@@ -70,6 +70,12 @@ export class RidePanel {
       this.#shockStatus,
       chartHost,
     );
+    this.#barsChart = new Chart(this.#bars, {
+      title: "Ride-limited speed at 6 W",
+      description: "Ride-limited speed (absorbed power 6 W) of baseline, equal and expert on each GJB road, as grouped bars",
+      fileName: "trackride-ride-limits",
+      size: "sm",
+    });
     this.#chart = new Chart(chartHost, {
       title: "Driver vertical acceleration over the obstacle",
       description: "Driver acceleration in g against time, filtered (30 Hz) and unfiltered, with the 2.5 g line",
@@ -125,35 +131,29 @@ export class RidePanel {
   }
 
   #drawBars(rows) {
-    const c = this.#bars;
-    const g = c.getContext("2d");
-    const W = c.width;
-    const H = c.height;
-    g.clearRect(0, 0, W, H);
-    const top = 100;
-    const x0 = 40;
-    const plotH = H - 40;
-    g.fillStyle = "#333";
-    g.font = "11px sans-serif";
-    for (const v of [0, 25, 50, 75, 100]) {
-      const y = 10 + plotH * (1 - v / top);
-      g.fillText(String(v), 4, y + 4);
-      g.fillRect(x0, y, W - x0, 0.5);
-    }
-    const group = (W - x0) / ROADS.length;
-    const bw = group / (RUNS.length + 1);
-    ROADS.forEach((road, i) => {
-      RUNS.forEach((name, k) => {
-        const r = rows.find((x) => x.name === name && x.road === road);
-        // Not reached below 100 km/h: drawn full height (the table says "> 100").
-        const v = r ? r.result.speed_kmh ?? (r.result.outcome === "not_reached" ? top : 5) : 0;
-        const hgt = plotH * Math.min(v, top) / top;
-        g.fillStyle = COLORS[name];
-        g.fillRect(x0 + i * group + (k + 0.5) * bw, 10 + plotH - hgt, bw * 0.9, hgt);
-      });
-      g.fillStyle = "#333";
-      g.fillText(road, x0 + i * group + group / 3, H - 12);
+    const xs = ROADS.map((_, i) => i + 1);
+    const series = [xSeries("road")];
+    const data = [xs];
+    RUNS.forEach((name, k) => {
+      series.push(line(name, ALLOC_COLORS[name], "km/h", { fill: `${ALLOC_COLORS[name]}cc`, width: 0, paths: groupedBars(k, RUNS.length), points: { show: false }, fillTo: 0 }));
+      // Not reached below 100 km/h: drawn to 100 (the table says "> 100"); below 5: to 5.
+      data.push(
+        ROADS.map((road) => {
+          const r = rows.find((x) => x.name === name && x.road === road);
+          return r ? r.result.speed_kmh ?? (r.result.outcome === "not_reached" ? 100 : 5) : null;
+        }),
+      );
     });
+    this.#barsChart.draw(
+      "ride-limit-bars",
+      {
+        series,
+        axes: [{ ...axes("road", "speed (km/h)")[0], splits: () => xs, values: (u, s) => s.map((v) => ROADS[v - 1] ?? "") }, axes("road", "speed (km/h)")[1]],
+        scales: { x: { time: false, range: [0.5, ROADS.length + 0.5] }, y: { range: [0, 105] } },
+        cursor: { drag: { x: false, y: false } },
+      },
+      data,
+    );
   }
 
   /** Draws the obstacle response of the chosen allocation at the chosen height and speed. */

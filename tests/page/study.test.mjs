@@ -59,8 +59,8 @@ test("a small study in the page equals `trackride study --json` and draws every 
     await until(page, (sel) => document.querySelectorAll(`${sel} .chart-body canvas`).length === document.querySelectorAll(sel).length, STUDY_CHARTS);
     const charts = await chartInk(page, STUDY_CHARTS);
     // ks, cs, convergence, the restarts of each of the 7 searches, Figure 14 a–e, road, PSD,
-    // and 4 roads × 5 indexes of the sweep.
-    assert.equal(charts.length, 2 + 1 + 7 + 5 + 1 + 1 + 20);
+    // 4 roads × 5 indexes of the sweep, and the ride-limited speeds.
+    assert.equal(charts.length, 2 + 1 + 7 + 5 + 1 + 1 + 20 + 1);
     for (const c of charts) {
       assert.ok(c.drawn, `${c.title}: no canvas`);
       assert.ok(c.ink > 200, `${c.title}: only ${c.ink} coloured pixels of ${c.width}×${c.height}`);

@@ -30,48 +30,52 @@ export class RidePanel {
     this.#render();
   }
 
-  #state() {
+  /** The chosen extra indexes, their expert weights and the ride limits (empty when unused). */
+  #current() {
     const s = this.#ui.state;
-    s.extra ??= { indexes: [], expert_weights: [] };
-    s.extra.indexes ??= [];
-    s.extra.expert_weights ??= [];
-    s.constraints.ride_limits ??= [];
-    return s;
+    return {
+      indexes: [...(s.extra?.indexes ?? [])],
+      weights: [...(s.extra?.expert_weights ?? [])],
+      limits: [...(s.constraints.ride_limits ?? [])],
+    };
   }
 
-  /** Keeps the extra weights one per index and the version the lowest that holds the set-up. */
-  #settle() {
-    const s = this.#state();
-    const n = s.extra.indexes.length;
-    s.extra.expert_weights = Array.from({ length: n }, (_, k) => s.extra.expert_weights[k] ?? 0);
-    s.version = n > 0 || s.constraints.ride_limits.length > 0 ? VERSION_WITH_RIDE_METRICS : VERSION_FIVE;
+  /**
+   * Writes the choice back. Unused parts are left out of the set-up altogether (as the core
+   * writes them), so a set-up that uses neither is exactly the paper's, version 1.
+   */
+  #store({ indexes, weights, limits }) {
+    const s = this.#ui.state;
+    if (indexes.length > 0) s.extra = { indexes, expert_weights: indexes.map((_, k) => weights[k] ?? 0) };
+    else delete s.extra;
+    if (limits.length > 0) s.constraints.ride_limits = limits;
+    else delete s.constraints.ride_limits;
+    s.version = indexes.length > 0 || limits.length > 0 ? VERSION_WITH_RIDE_METRICS : VERSION_FIVE;
   }
 
   #render() {
     this.#ui.dropTargets("extra");
     this.#ui.dropTargets("constraints.ride_limits");
-    const s = this.#state();
+    const { indexes, limits } = this.#current();
     const rows = Object.entries(EXTRA_INDEXES).map(([key, x]) => {
-      const k = s.extra.indexes.indexOf(key);
-      const l = s.constraints.ride_limits.findIndex((r) => r.metric === key);
+      const k = indexes.indexOf(key);
+      const l = limits.findIndex((r) => r.metric === key);
       const asIndex = this.#ui.checkbox(["extra", `use_${key}`], `${x.name} as an extra index`, (on) => {
-        const st = this.#state();
+        const cur = this.#current();
         // Kept in the core's order (a_w, then power), so the same choice gives the same set-up.
-        const chosen = new Set(st.extra.indexes);
-        const weights = new Map(st.extra.indexes.map((name, i) => [name, st.extra.expert_weights[i] ?? 0]));
+        const weight = new Map(cur.indexes.map((name, i) => [name, cur.weights[i] ?? 0]));
+        const chosen = new Set(cur.indexes);
         if (on) chosen.add(key);
         else chosen.delete(key);
-        st.extra.indexes = Object.keys(EXTRA_INDEXES).filter((name) => chosen.has(name));
-        st.extra.expert_weights = st.extra.indexes.map((name) => weights.get(name) ?? 0);
-        this.#settle();
+        const next = Object.keys(EXTRA_INDEXES).filter((name) => chosen.has(name));
+        this.#store({ ...cur, indexes: next, weights: next.map((name) => weight.get(name) ?? 0) });
         this.#render();
       });
       asIndex.querySelector("input").checked = k >= 0;
       const limit = this.#ui.checkbox(["constraints", `limit_${key}`], `Limit ${x.short} at the study's road and speed`, (on) => {
-        const st = this.#state();
-        st.constraints.ride_limits = st.constraints.ride_limits.filter((r) => r.metric !== key);
-        if (on) st.constraints.ride_limits.push({ metric: key, max: DEFAULT_LIMIT[key] });
-        this.#settle();
+        const cur = this.#current();
+        const rest = cur.limits.filter((r) => r.metric !== key);
+        this.#store({ ...cur, limits: on ? [...rest, { metric: key, max: DEFAULT_LIMIT[key] }] : rest });
         this.#render();
       });
       limit.querySelector("input").checked = l >= 0;
