@@ -737,13 +737,46 @@ pub fn latin_hypercube(bounds: &Bounds, n: usize, seed: u64) -> Vec<Vec<f64>> {
     points
 }
 
-/// A bounded compass (pattern) search, driven by ask/tell like the swarm. Each poll tries
-/// `x ± step·range` along every variable, projected onto the box (a point the projection
-/// leaves at `x` is skipped), and after a successful poll also the pattern point that repeats
-/// the last move (Hooke–Jeeves); the best poll point under the feasibility rules replaces `x`
-/// if it is better, otherwise the step halves. It ends when the step falls below the minimum or
-/// the evaluation budget is spent. Every point it visits is a valid design, and it never
-/// accepts a worse one, so it can only improve on its start.
+/// Which poll a [`PatternSearch`] uses. The study's robust search uses
+/// [`PollDirections::Rotating`]; the plain compass is kept for comparison and tests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PollDirections {
+    /// `±` every variable's axis and the Hooke–Jeeves pattern point, nothing more.
+    Compass,
+    /// An orthonormal basis (in units of each variable's range) that starts as the axes and
+    /// turns so its first direction points along the centre's travel (Rosenbrock's
+    /// rotation), a pattern move that doubles while it wins, and after a failed poll the
+    /// model steps of [`PatternSearch::tell`]: a valley or a constraint boundary that no
+    /// axis runs along is then followed instead of being zig-zagged down at an ever smaller
+    /// step, or not at all.
+    Rotating,
+}
+
+/// A bounded pattern search, driven by ask/tell like the swarm. Each poll tries
+/// `x ± step·(d ⊙ range)` along every direction `d` of its basis, projected onto the box (a
+/// point the projection leaves at `x` is skipped), and after a successful poll first the
+/// pattern point `x + m` that repeats the last move `m` (Hooke–Jeeves). The best poll point
+/// under the feasibility rules replaces `x` if it is strictly better; otherwise the step
+/// halves. It ends when the step falls below the minimum or the evaluation budget is spent.
+/// Every point it visits is a valid design, and it never accepts a worse one, so it can only
+/// improve on its start. All arithmetic is plain IEEE `f64` (`sqrt` included), so it gives
+/// the same bits natively and in wasm.
+///
+/// With [`PollDirections::Rotating`] (the study's polish):
+/// - a pattern point that wins doubles `m` for the next poll, so a long valley is run down
+///   in a few polls;
+/// - once the centre has travelled at least three steps off the basis directions, or when a
+///   poll fails after any such travel, the basis turns: Gram–Schmidt over the travel, then
+///   the old basis (a failed poll then polls the new directions at the same step before it
+///   halves);
+/// - a failed poll around `x` yields difference estimates along the basis of the
+///   objective's gradient and curvature and, from the points that broke a limit, of the
+///   violated constraints' gradient (a violation is a sum of excesses, 0 where feasible,
+///   hence one-sided differences). The next poll leads with *model steps*: the diagonal
+///   Newton step in the basis (at most 16 steps long) and half of it, and the steepest
+///   descent at one and two steps, each with any outward component removed (projected onto
+///   the constraints' tangent plane) and the descent steps also with 1/16 and 1/4 of their
+///   length inward, so that a minimum on a curved constraint boundary is followed along it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PatternSearch {
     bounds: Bounds,
@@ -754,13 +787,42 @@ pub struct PatternSearch {
     max_evaluations: usize,
     evaluations: usize,
     poll: Vec<Vec<f64>>,
-    /// The last successful move, for the Hooke–Jeeves pattern point `x + (x − x_before)`.
+    /// What each poll point is, in poll order.
+    kinds: Vec<PollKind>,
+    /// The move the next pattern point makes (after a success).
     last_move: Option<Vec<f64>>,
     history: Vec<f64>,
     moves: usize,
+    directions: PollDirections,
+    /// Poll directions, orthonormal, each component in units of that variable's range.
+    basis: Vec<Vec<f64>>,
+    /// The centre when the basis last turned (or the start).
+    anchor: Vec<f64>,
+    rotations: usize,
+    model_moves: usize,
+    /// A winning pattern point doubles the next pattern move ([`PollDirections::Rotating`]).
+    expand: bool,
+    /// Failed polls add model steps ([`PollDirections::Rotating`]).
+    model: bool,
+}
+
+/// Where a poll point came from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PollKind {
+    /// The Hooke–Jeeves point that repeats the last move.
+    Pattern,
+    /// `x + sign·step·basis[direction]`; `exact` when the box did not cut the step short.
+    Basis {
+        direction: usize,
+        sign: f64,
+        exact: bool,
+    },
+    /// A step along the estimated feasible descent direction (see [`PatternSearch::tell`]).
+    Model,
 }
 
 impl PatternSearch {
+    /// A rotating-direction pattern search (the study's polish).
     pub fn new(
         bounds: Bounds,
         start: Candidate,
@@ -768,70 +830,286 @@ impl PatternSearch {
         min_step: f64,
         max_evaluations: usize,
     ) -> Result<PatternSearch, InputError> {
+        Self::with_directions(
+            bounds,
+            start,
+            initial_step,
+            min_step,
+            max_evaluations,
+            PollDirections::Rotating,
+        )
+    }
+
+    pub fn with_directions(
+        bounds: Bounds,
+        start: Candidate,
+        initial_step: f64,
+        min_step: f64,
+        max_evaluations: usize,
+        directions: PollDirections,
+    ) -> Result<PatternSearch, InputError> {
         bounds.validate()?;
-        if start.position.len() != bounds.dimension() {
+        let d = bounds.dimension();
+        if start.position.len() != d {
             return Err(InputError::new(
                 "start",
-                format!(
-                    "must have {} coordinates, got {}",
-                    bounds.dimension(),
-                    start.position.len()
-                ),
+                format!("must have {d} coordinates, got {}", start.position.len()),
             ));
         }
+        let position = bounds.clamp(&start.position);
         let mut p = PatternSearch {
             start_value: start.value,
-            center: Candidate {
-                position: bounds.clamp(&start.position),
-                ..start
-            },
+            anchor: position.clone(),
+            center: Candidate { position, ..start },
             bounds,
             step: initial_step,
             min_step,
             max_evaluations,
             evaluations: 0,
             poll: Vec::new(),
+            kinds: Vec::new(),
             last_move: None,
             history: Vec::new(),
             moves: 0,
+            directions,
+            basis: (0..d)
+                .map(|i| (0..d).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+                .collect(),
+            rotations: 0,
+            model_moves: 0,
+            expand: directions == PollDirections::Rotating,
+            model: directions == PollDirections::Rotating,
         };
         p.make_poll();
         Ok(p)
     }
 
     fn make_poll(&mut self) {
+        self.make_poll_with(&[]);
+    }
+
+    /// The next poll: the pattern point, the given model steps (in units of each range), then
+    /// `±step` along every basis direction, as many as the budget has left.
+    fn make_poll_with(&mut self, model_steps: &[Vec<f64>]) {
         self.poll.clear();
+        self.kinds.clear();
         if self.step < self.min_step {
             return;
         }
         let left = self.max_evaluations.saturating_sub(self.evaluations);
-        let x = &self.center.position;
-        // After a success, first try the same move again (projected): it follows a valley
-        // that no single axis runs along.
+        let x = self.center.position.clone();
+        let d = x.len();
+        let range: Vec<f64> = (0..d)
+            .map(|j| self.bounds.hi[j] - self.bounds.lo[j])
+            .collect();
         if let Some(dx) = &self.last_move {
             let p = self
                 .bounds
                 .clamp(&x.iter().zip(dx).map(|(a, d)| a + d).collect::<Vec<f64>>());
-            if &p != x && left > 0 {
+            if p != x && left > 0 {
                 self.poll.push(p);
+                self.kinds.push(PollKind::Pattern);
             }
         }
-        'outer: for j in 0..x.len() {
-            let range = self.bounds.hi[j] - self.bounds.lo[j];
+        for m in model_steps {
+            if self.poll.len() >= left {
+                break;
+            }
+            let p = self
+                .bounds
+                .clamp(&(0..d).map(|j| x[j] + m[j] * range[j]).collect::<Vec<f64>>());
+            if p != x && !self.poll.contains(&p) {
+                self.poll.push(p);
+                self.kinds.push(PollKind::Model);
+            }
+        }
+        'outer: for (i, dir) in self.basis.iter().enumerate() {
             for sign in [-1.0, 1.0] {
                 if self.poll.len() >= left {
                     break 'outer;
                 }
-                let v = (x[j] + sign * self.step * range)
-                    .max(self.bounds.lo[j])
-                    .min(self.bounds.hi[j]);
-                if v != x[j] {
-                    let mut p = x.clone();
-                    p[j] = v;
+                let free: Vec<f64> = (0..d)
+                    .map(|j| x[j] + sign * self.step * dir[j] * range[j])
+                    .collect();
+                let p = self.bounds.clamp(&free);
+                if p != x {
+                    self.kinds.push(PollKind::Basis {
+                        direction: i,
+                        sign,
+                        exact: p == free,
+                    });
                     self.poll.push(p);
                 }
             }
         }
+    }
+
+    /// Model steps after a poll around the current centre failed (see [`PatternSearch`]),
+    /// in units of each range; `None` without a descent estimate.
+    fn model_steps(&self, results: &[(f64, f64)]) -> Option<Vec<Vec<f64>>> {
+        let d = self.basis.len();
+        let h = self.step;
+        let mut plus = vec![None; d];
+        let mut minus = vec![None; d];
+        for (k, r) in self.kinds.iter().zip(results) {
+            if let PollKind::Basis {
+                direction,
+                sign,
+                exact: true,
+            } = *k
+            {
+                if r.0.is_nan() || r.1.is_nan() {
+                    continue;
+                }
+                if sign > 0.0 {
+                    plus[direction] = Some(*r);
+                } else {
+                    minus[direction] = Some(*r);
+                }
+            }
+        }
+        let (f0, v0) = (self.center.value, self.center.violation.max(0.0));
+        if f0.is_nan() {
+            return None;
+        }
+        // Derivatives along each basis direction (per unit of normalised step).
+        let mut df = vec![0.0; d];
+        let mut dg = vec![0.0; d];
+        // Newton's step along each basis direction where both sides give a convex parabola.
+        let mut newton = vec![0.0; d];
+        for i in 0..d {
+            if let (Some(p), Some(m)) = (plus[i], minus[i]) {
+                let curvature = (p.0 - 2.0 * f0 + m.0) / (h * h);
+                if curvature > 0.0 {
+                    newton[i] = -(p.0 - m.0) / (2.0 * h) / curvature;
+                }
+            }
+            df[i] = match (plus[i], minus[i]) {
+                (Some(p), Some(m)) => (p.0 - m.0) / (2.0 * h),
+                (Some(p), None) => (p.0 - f0) / h,
+                (None, Some(m)) => (f0 - m.0) / h,
+                (None, None) => 0.0,
+            };
+            let vp = plus[i].map(|p| p.1.max(0.0));
+            let vm = minus[i].map(|m| m.1.max(0.0));
+            dg[i] = match (vp, vm) {
+                (Some(p), Some(m)) if p > v0 && m > v0 => (p - m) / (2.0 * h),
+                (Some(p), _) if p > v0 => (p - v0) / h,
+                (_, Some(m)) if m > v0 => (v0 - m) / h,
+                _ => 0.0,
+            };
+        }
+        // Back to the variables (normalised): Σ derivative_i · basis_i.
+        let to_vars = |c: &[f64]| -> Vec<f64> {
+            let mut out = vec![0.0; d];
+            for (ci, b) in c.iter().zip(&self.basis) {
+                for (o, bj) in out.iter_mut().zip(b) {
+                    *o += ci * bj;
+                }
+            }
+            out
+        };
+        let mut newton = to_vars(&newton);
+        let gf = to_vars(&df);
+        let gg = to_vars(&dg);
+        let gg_norm = dot(&gg, &gg).sqrt();
+        let mut descent: Vec<f64> = gf.iter().map(|g| -g).collect();
+        let mut normal = vec![0.0; d];
+        if gg_norm > 0.0 {
+            normal = gg.iter().map(|g| g / gg_norm).collect();
+            // Descent that points outward (more violation) is projected onto the tangent
+            // plane; descent that points inward is kept, it leaves the boundary.
+            let c = dot(&descent, &normal);
+            if c > 0.0 {
+                for (t, n) in descent.iter_mut().zip(&normal) {
+                    *t -= c * n;
+                }
+            }
+        }
+        let norm = dot(&descent, &descent).sqrt();
+        if !(norm > 0.0 && norm.is_finite()) {
+            return None;
+        }
+        let mut out = Vec::new();
+        if gg_norm > 0.0 {
+            let c = dot(&newton, &normal);
+            if c > 0.0 {
+                for (t, n) in newton.iter_mut().zip(&normal) {
+                    *t -= c * n;
+                }
+            }
+        }
+        // The diagonal Newton step (in the turned basis, which lies along a valley, this is
+        // nearly the full one), and half of it; at most 16 steps long.
+        let newton_norm = dot(&newton, &newton).sqrt();
+        if newton_norm > 0.0 && newton_norm.is_finite() {
+            let scale = (16.0 * h / newton_norm).min(1.0);
+            for k in [1.0, 0.5] {
+                out.push(newton.iter().map(|v| k * scale * v).collect());
+            }
+        }
+        for t in [h, 2.0 * h] {
+            for inward in [0.0, 1.0 / 16.0, 1.0 / 4.0] {
+                if inward > 0.0 && gg_norm == 0.0 {
+                    continue;
+                }
+                out.push(
+                    descent
+                        .iter()
+                        .zip(&normal)
+                        .map(|(dj, nj)| t * (dj / norm) - inward * t * nj)
+                        .collect(),
+                );
+            }
+        }
+        Some(out)
+    }
+
+    /// The travel since the last turn, in units of each range, if it runs along none of the
+    /// basis directions (so turning the basis would give new ones).
+    fn travel_off_basis(&self) -> Option<Vec<f64>> {
+        let t: Vec<f64> = (0..self.anchor.len())
+            .map(|j| {
+                (self.center.position[j] - self.anchor[j]) / (self.bounds.hi[j] - self.bounds.lo[j])
+            })
+            .collect();
+        let norm = dot(&t, &t).sqrt();
+        if !(norm > 0.0) {
+            return None;
+        }
+        let along = self
+            .basis
+            .iter()
+            .any(|b| dot(b, &t).abs() >= (1.0 - 1e-9) * norm);
+        (!along).then_some(t)
+    }
+
+    /// Gram–Schmidt (modified, in order) over the travel, then the old basis: the first
+    /// direction is the travel, the rest complete it to an orthonormal basis. A vector whose
+    /// remainder is negligible is dropped; the old basis spans the space, so `d` remain.
+    fn turn_basis(&mut self, travel: Vec<f64>) {
+        let d = travel.len();
+        let mut out: Vec<Vec<f64>> = Vec::with_capacity(d);
+        for mut v in std::iter::once(travel).chain(self.basis.iter().cloned()) {
+            if out.len() == d {
+                break;
+            }
+            for u in &out {
+                let c = dot(u, &v);
+                for (vj, uj) in v.iter_mut().zip(u) {
+                    *vj -= c * uj;
+                }
+            }
+            let n = dot(&v, &v).sqrt();
+            if n > 1e-6 {
+                out.push(v.iter().map(|x| x / n).collect());
+            }
+        }
+        if out.len() == d {
+            self.basis = out;
+            self.rotations += 1;
+        }
+        self.anchor = self.center.position.clone();
     }
 
     /// The points to evaluate next; empty once the search has ended.
@@ -864,13 +1142,22 @@ impl PatternSearch {
                 best = Some(i);
             }
         }
+        let mut model = None;
         match best {
             Some(i) => {
+                let grow = if self.kinds[i] == PollKind::Pattern && self.expand {
+                    2.0
+                } else {
+                    1.0
+                };
+                if self.kinds[i] == PollKind::Model {
+                    self.model_moves += 1;
+                }
                 self.last_move = Some(
                     self.poll[i]
                         .iter()
                         .zip(&self.center.position)
-                        .map(|(a, b)| a - b)
+                        .map(|(a, b)| grow * (a - b))
                         .collect(),
                 );
                 self.center = Candidate {
@@ -879,14 +1166,32 @@ impl PatternSearch {
                     violation: key.1,
                 };
                 self.moves += 1;
+                // Zig-zagging down a valley moves the centre along it in small steps: once it
+                // has travelled a few steps off the basis, turn the basis along the travel.
+                if self.directions == PollDirections::Rotating {
+                    if let Some(t) = self.travel_off_basis() {
+                        if dot(&t, &t).sqrt() >= 3.0 * self.step {
+                            self.turn_basis(t);
+                        }
+                    }
+                }
             }
             None => {
-                self.step *= 0.5;
                 self.last_move = None;
+                if self.model {
+                    model = self.model_steps(results);
+                }
+                match self.directions {
+                    PollDirections::Rotating => match self.travel_off_basis() {
+                        Some(t) => self.turn_basis(t),
+                        None => self.step *= 0.5,
+                    },
+                    PollDirections::Compass => self.step *= 0.5,
+                }
             }
         }
         self.history.push(self.center.value);
-        self.make_poll();
+        self.make_poll_with(model.as_deref().unwrap_or(&[]));
         Ok(())
     }
 
@@ -909,7 +1214,26 @@ impl PatternSearch {
         self.moves
     }
 
+    /// Polls won by a model step.
+    pub fn model_moves(&self) -> usize {
+        self.model_moves
+    }
+
+    /// Times the basis turned along the travel.
+    pub fn rotations(&self) -> usize {
+        self.rotations
+    }
+
+    /// The poll directions now (orthonormal, in units of each range).
+    pub fn basis(&self) -> &[Vec<f64>] {
+        &self.basis
+    }
+
     pub fn start_value(&self) -> f64 {
         self.start_value
     }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }

@@ -11,7 +11,7 @@ wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
 mod common;
 
 use common::run_chunk;
-use trackride::pso::{better, Bounds, Candidate, PsoSettings, StopReason, Swarm};
+use trackride::pso::{better, Bounds, Candidate, PollDirections, PsoSettings, StopReason, Swarm};
 
 fn sphere(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum()
@@ -670,13 +670,31 @@ fn polish(
     f: impl Fn(&[f64]) -> (f64, f64),
     cap: usize,
 ) -> trackride::pso::PatternSearch {
+    polish_with(bounds, start, f, cap, PollDirections::Rotating)
+}
+
+fn polish_with(
+    bounds: &Bounds,
+    start: Vec<f64>,
+    f: impl Fn(&[f64]) -> (f64, f64),
+    cap: usize,
+    directions: PollDirections,
+) -> trackride::pso::PatternSearch {
     let (value, violation) = f(&start);
     let start = Candidate {
         position: start,
         value,
         violation,
     };
-    let mut p = trackride::pso::PatternSearch::new(bounds.clone(), start, 0.05, 1e-6, cap).unwrap();
+    let mut p = trackride::pso::PatternSearch::with_directions(
+        bounds.clone(),
+        start,
+        0.05,
+        1e-6,
+        cap,
+        directions,
+    )
+    .unwrap();
     let mut last = (value, violation);
     while !p.is_done() {
         let pts = p.ask().to_vec();
@@ -719,6 +737,89 @@ fn the_polish_never_leaves_the_feasible_region_and_stops_at_its_budget() {
     assert!((p.best().value - 1.0).abs() < 1e-5, "{}", p.best().value);
     let p = polish(&b, vec![0.9, 0.8], f, 9);
     assert_eq!(p.evaluations(), 9);
+}
+
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn the_compass_polish_still_reaches_both_quadratic_minima() {
+    let b = cube(4, 0.0, 1.0);
+    let c = [0.3, 0.71, -0.5, 1.4];
+    let f = move |x: &[f64]| (x.iter().zip(&c).map(|(v, w)| (v - w) * (v - w)).sum(), 0.0);
+    let p = polish_with(
+        &b,
+        vec![0.9, 0.1, 0.5, 0.5],
+        f,
+        100_000,
+        PollDirections::Compass,
+    );
+    for (x, w) in p.best().position.iter().zip([0.3, 0.71, 0.0, 1.0]) {
+        assert!((x - w).abs() < 1e-5, "{:?}", p.best().position);
+    }
+    assert_eq!((p.rotations(), p.model_moves()), (0, 0));
+}
+
+/// An optimum on a constraint boundary that runs along no axis: minimise y − 0.9 x subject to
+/// y ≥ x (violation x − y) in the unit square. On the boundary U = 0.1 x, so the minimum is
+/// (0, 0) with value 0. From the boundary point (0.8, 0.8) every axis move is worse (−x, +y)
+/// or infeasible (+x, −y), at every step size: the compass cannot move at all. The
+/// rotating polish's model step goes along the boundary.
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn the_polish_follows_a_diagonal_constraint_boundary_that_stops_the_compass() {
+    let b = cube(2, 0.0, 1.0);
+    let f = |x: &[f64]| (x[1] - 0.9 * x[0], (x[0] - x[1]).max(0.0));
+    let compass = polish_with(&b, vec![0.8, 0.8], f, 2_000, PollDirections::Compass);
+    assert_eq!(
+        compass.moves(),
+        0,
+        "the compass found a move: the test lost its point"
+    );
+    let p = polish(&b, vec![0.8, 0.8], f, 2_000);
+    assert!(p.best().violation <= 0.0);
+    assert!(
+        p.best().value < 1e-4,
+        "stopped at {:?}, U = {}",
+        p.best().position,
+        p.best().value
+    );
+    assert!(p.model_moves() > 0);
+}
+
+/// A narrow valley along the diagonal: f = (x − y)²·10⁴ + (x + y − 1)², minimum at
+/// (0.5, 0.5). Along an axis the valley is 10⁻² wide, so the compass creeps down it at a tiny
+/// step; the rotating polish turns its directions along the valley and gets far closer on
+/// the same budget.
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+fn the_polish_turns_into_a_diagonal_valley() {
+    let b = cube(2, 0.0, 1.0);
+    let f = |x: &[f64]| {
+        let (u, v) = (x[0] - x[1], x[0] + x[1] - 1.0);
+        (1e4 * u * u + v * v, 0.0)
+    };
+    let start = vec![0.9, 0.88];
+    let compass = polish_with(&b, start.clone(), f, 200, PollDirections::Compass);
+    let p = polish(&b, start, f, 200);
+    assert!(
+        p.best().value < 1e-6,
+        "U = {} at {:?}",
+        p.best().value,
+        p.best().position
+    );
+    assert!(
+        p.best().value < 1e-3 * compass.best().value,
+        "{} vs the compass's {}",
+        p.best().value,
+        compass.best().value
+    );
+    // The basis stays orthonormal through its turns.
+    let q = p.basis();
+    for i in 0..2 {
+        for j in 0..2 {
+            let d: f64 = q[i].iter().zip(&q[j]).map(|(a, c)| a * c).sum();
+            assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+        }
+    }
 }
 
 #[cfg_attr(not(target_arch = "wasm32"), test)]

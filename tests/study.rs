@@ -210,7 +210,9 @@ fn grid(s: &Setup, lo: [f64; 2], hi: [f64; 2], n: usize) -> Vec<([f64; 2], [f64;
 
 /// The feasible minimum of `f(PI)` over the 2-variable box: the best of a 121 × 121 grid,
 /// refined by a 21 × 21 grid over the neighbourhood of each of its 6 best points (a spiky
-/// landscape, from few harmonics, can hide its minimum in a narrow valley).
+/// landscape, from few harmonics, can hide its minimum in a narrow valley), then once more
+/// by a 21 × 21 grid ten times finer around each of the 3 best refined points (the optimum
+/// may sit on a constraint boundary, which a grid only approaches to within its spacing).
 #[cfg(not(target_arch = "wasm32"))]
 fn grid_minimum(
     s: &Setup,
@@ -218,55 +220,61 @@ fn grid_minimum(
     f: &dyn Fn(&[f64; 5]) -> f64,
 ) -> (f64, [f64; 2]) {
     let b = s.design.bounds(&s.vehicle);
-    let cell = [(b.hi[0] - b.lo[0]) / 120.0, (b.hi[1] - b.lo[1]) / 120.0];
+    let mut cell = [(b.hi[0] - b.lo[0]) / 120.0, (b.hi[1] - b.lo[1]) / 120.0];
     let mut ranked: Vec<(f64, [f64; 2])> = coarse.iter().map(|(x, pi)| (f(pi), *x)).collect();
-    ranked.sort_by(|a, c| a.0.total_cmp(&c.0));
-    let mut best = ranked[0];
-    for &(_, c) in ranked.iter().take(6) {
-        let lo = [(c[0] - cell[0]).max(b.lo[0]), (c[1] - cell[1]).max(b.lo[1])];
-        let hi = [(c[0] + cell[0]).min(b.hi[0]), (c[1] + cell[1]).min(b.hi[1])];
-        for (x, pi) in grid(s, lo, hi, 21) {
-            if f(&pi) < best.0 {
-                best = (f(&pi), x);
-            }
+    for keep in [6, 3] {
+        ranked.sort_by(|a, c| a.0.total_cmp(&c.0));
+        let mut finer = ranked[..1].to_vec();
+        for &(_, c) in ranked.iter().take(keep) {
+            let lo = [(c[0] - cell[0]).max(b.lo[0]), (c[1] - cell[1]).max(b.lo[1])];
+            let hi = [(c[0] + cell[0]).min(b.hi[0]), (c[1] + cell[1]).min(b.hi[1])];
+            finer.extend(grid(s, lo, hi, 21).into_iter().map(|(x, pi)| (f(&pi), x)));
         }
+        ranked = finer;
+        cell = [cell[0] / 10.0, cell[1] / 10.0];
     }
-    best
+    ranked.sort_by(|a, c| a.0.total_cmp(&c.0));
+    ranked[0]
 }
 
 case! {
     /// Ground truth: on two variables a dense grid finds the optimum; every search of the
     /// study, single and fused, must land within 0.1 % of it (and cannot beat it by more than
-    /// the grid's own resolution).
-    ///
-    /// Ignored while it fails: with the sized settling window and the evaluation budget, the
-    /// PI1 search on this spiky 24-harmonic landscape stops 0.125 % above the grid optimum (at
-    /// ks 186 264, cs 6 602 against 181 986, 6 360: a diagonal valley the compass polish does
-    /// not follow). Run it with `cargo test --test study -- --ignored`.
-    /// (Native only while ignored: the wasm runner does not see an `ignore` placed before its
-    /// own attribute.)
+    /// the grid's own resolution). The PI1 landscape of this spiky 24-harmonic set-up has a
+    /// narrow valley that runs along neither axis: a compass polish stopped 0.125 % above the
+    /// grid optimum in it, which the rotating polish must not.
     #[cfg(not(target_arch = "wasm32"))]
-    #[ignore = "known miss: PI1 search 0.125 % above the grid optimum on this landscape"]
     fn every_search_lands_within_a_tenth_of_a_percent_of_the_grid_optimum() {
-        let s = cheap_uniform_setup();
-        let r = run_serial(&s).unwrap();
+        let r = run_serial(&cheap_uniform_setup()).unwrap();
+        // The grid rates the landscape the study searched: the report's setup carries the
+        // run conditions (the settling time sized for the design box).
+        let s = r.setup.clone();
         let e0 = r.e0.unwrap();
         let b = s.design.bounds(&s.vehicle);
         let coarse = grid(&s, [b.lo[0], b.lo[1]], [b.hi[0], b.hi[1]], 121);
+        let mut misses = Vec::new();
         for j in 0..5 {
             let (truth, at) = grid_minimum(&s, &coarse, &|pi| pi[j]);
             let miss = (e0[j] - truth) / truth;
-            assert!(miss <= 1e-3, "e0_{} = {} vs grid {} at {at:?}: {:.3} % above", j + 1, e0[j], truth, 100.0 * miss);
-            assert!(miss >= -1e-3, "e0_{} = {} far below the grid's {truth} at {at:?}; search at {:?} {:?}", j + 1, e0[j], r.singles[j].as_ref().unwrap().ks[0], r.singles[j].as_ref().unwrap().cs[0]);
-            let c = r.singles[j].as_ref().unwrap().certificate.as_ref().unwrap();
-            assert_eq!(c.best, e0[j]);
+            let o = r.singles[j].as_ref().unwrap();
+            let line = format!("e0_{} = {} vs grid {truth} at {at:?}: {:+.4} % (search at {}, {})", j + 1, e0[j], 100.0 * miss, o.ks[0], o.cs[0]);
+            eprintln!("{line}");
+            if miss.abs() > 1e-3 {
+                misses.push(line);
+            }
+            assert_eq!(o.certificate.as_ref().unwrap().best, e0[j]);
         }
         for (o, w) in [(r.equal.as_ref().unwrap(), r.weights_equal.w), (r.expert.as_ref().unwrap(), r.weights_expert.w)] {
             let (truth, at) = grid_minimum(&s, &coarse, &|pi| fused(&w, &e0, pi));
             let u = o.u.unwrap();
             let miss = (u - truth) / truth;
-            assert!(miss.abs() <= 1e-3, "{}: U = {u} vs grid {truth} at {at:?} ({:.3} %)", o.name, 100.0 * miss);
+            let line = format!("{}: U = {u} vs grid {truth} at {at:?}: {:+.4} % (search at {}, {})", o.name, 100.0 * miss, o.ks[0], o.cs[0]);
+            eprintln!("{line}");
+            if miss.abs() > 1e-3 {
+                misses.push(line);
+            }
         }
+        assert!(misses.is_empty(), "more than 0.1 % from the grid optimum:\n{}", misses.join("\n"));
     }
 }
 

@@ -144,6 +144,34 @@ pub fn reference_setup(setup: &Setup, factor: usize) -> Setup {
     r
 }
 
+/// The reference study of a case: read back from `dir` if an earlier run saved it there
+/// (same tag and factor), otherwise run and, with a `dir`, saved. The reference is the slow
+/// part, and it does not change while only the default search is being tuned.
+fn reference_run(
+    setup: &Setup,
+    factor: usize,
+    threads: usize,
+    tag: &str,
+    dir: Option<&std::path::Path>,
+) -> Result<StudyReport, Failure> {
+    let path = dir.map(|d| d.join(format!("{tag}-x{factor}.json")));
+    if let Some(text) = path.as_ref().and_then(|p| std::fs::read_to_string(p).ok()) {
+        if let Ok(r) = serde_json::from_str::<StudyReport>(&text) {
+            return Ok(r);
+        }
+    }
+    let r = run_native(&reference_setup(setup, factor), threads)?;
+    if let (Some(p), Ok(text)) = (&path, serde_json::to_string(&r)) {
+        if let Some(d) = p.parent() {
+            let _ = std::fs::create_dir_all(d);
+        }
+        if let Err(e) = std::fs::write(p, text) {
+            eprintln!("could not save the reference to {}: {e}", p.display());
+        }
+    }
+    Ok(r)
+}
+
 /// Every optimum of the default search against a search at least `factor` times longer, on
 /// four road/speed pairs in symmetric and free mode. e0_j is compared directly; a fused optimum
 /// is rated by U under the reference e0 (the best single-index values known), against the
@@ -152,6 +180,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
     let mut factor = 20usize;
     let mut threads = threads_available();
     let mut only: Option<String> = None;
+    let mut reference_dir: Option<std::path::PathBuf> = None;
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {
@@ -165,6 +194,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
                     .max(1) as usize
             }
             Long("only") => only = Some(p.value()?.string()?),
+            Long("reference-dir") => reference_dir = Some(p.value()?.string()?.into()),
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
     }
@@ -185,7 +215,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             setup.design.mode = mode;
             let t = Instant::now();
             let study = run_native(&setup, threads)?;
-            let reference = run_native(&reference_setup(&setup, factor), threads)?;
+            let reference = reference_run(&setup, factor, threads, &tag, reference_dir.as_deref())?;
             let secs = t.elapsed().as_secs_f64();
             let (Some(e0), Some(e0_ref)) = (study.e0, reference.e0) else {
                 return Err(Failure::Usage("a study ended without e0".into()));

@@ -319,6 +319,10 @@ fn flags(command: &str) -> Vec<Flag> {
                 "--only TAG",
                 "with --optima: only the cases whose tag (road-speed-mode, such as gobi-50-symmetric) contains TAG",
             ),
+            flag(
+                "--reference-dir DIR",
+                "with --optima: save each reference run in DIR and reuse the saved ones (delete them after changing the search)",
+            ),
             flag("--threads N", format!("with --optima: worker threads, 1 to {MAX_THREADS}; default every core")),
         ],
         _ => Vec::new(),
