@@ -1074,7 +1074,7 @@ impl PatternSearch {
             })
             .collect();
         let norm = dot(&t, &t).sqrt();
-        if !(norm > 0.0) {
+        if norm.is_nan() || norm <= 0.0 {
             return None;
         }
         let along = self
