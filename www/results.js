@@ -13,15 +13,18 @@
 // the report grows; each part redraws only when its own inputs changed, and chart work goes
 // through a TaskQueue, one piece per task, so streaming results never block the page.
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
-import uPlot from "./vendor/uPlot.esm.js";
 import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
+import { allocationTable, drawAllocationBars } from "./allocation.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
+import { conditionText, DutyResults } from "./duty-results.js";
 import { EXTRA_INDEXES, fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 
 const ALLOCS = ["baseline", "equal", "expert"];
 const ALLOC_LABEL = { baseline: "baseline", equal: "equal weights", expert: "expert weights" };
 const ROADS = ["paved", "gobi", "rough", "gravel"];
 const RUNS = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert"];
+/** The sweep's extra series on a duty cycle: the largest-share condition's own optimum. */
+const SINGLE_COLOR = "#15803d";
 const RUN_LABEL = [...INDEX_NAMES.map((n) => `${n} (e0)`), "equal weights (U)", "expert weights (U)"];
 
 /**
@@ -70,6 +73,8 @@ export class Results {
   #link;
   /** Which fused optimum the summary recommends: "equal" or "expert". */
   #choice = "equal";
+  /** The duty-cycle section (duty-results.js). */
+  #duty;
 
   /**
    * @param {HTMLElement} root the #results section; its sub-sections are filled here.
@@ -102,6 +107,7 @@ export class Results {
     this.#renderModes(null, wheels + 3);
     for (const c of Object.values(this.#charts)) c.clear();
     this.#buildSweep(setup.study.sweep);
+    this.#duty.reset(setup);
   }
 
   /** The last report rendered. */
@@ -136,6 +142,7 @@ export class Results {
     this.#report = report;
     if (statusText) this.#el.status.textContent = statusText;
     this.#renderE0(report);
+    this.#duty.render(report);
     const sig = (name, value) => {
       if (this.#seen[name] === value) return false;
       this.#seen[name] = value;
@@ -299,6 +306,7 @@ export class Results {
     this.#el.sweepCsv = h("button", { type: "button", id: "sweep-csv", disabled: true, onclick: () => this.#downloadCsv("sweep") }, "Download sweep CSV");
     this.#section("res-sweep", "Speed sweep on the four GJB roads (Figures 8–11)", "all", h("div", { class: "row-actions" }, this.#el.sweepCsv), this.#el.sweep);
     this.#buildSweep(false);
+    this.#duty = new DutyResults(this);
 
     this.#renderTop(null, 12);
     this.#renderE0(null);
@@ -657,41 +665,8 @@ export class Results {
 
   #renderAllocationTable(report, wheels) {
     const has = Boolean(report?.equal && report?.expert);
-    const v = report?.setup?.vehicle;
-    const body = h("tbody");
-    for (let i = 0; i < wheels; i++) {
-      const cell = (x) => h("td", { class: "num" }, has ? fmt(x / 1e3) : dash);
-      body.append(
-        h(
-          "tr",
-          {},
-          h("th", { scope: "row" }, String(i + 1)),
-          h("td", {}, v ? (v.wheels[i].ly_m > 0 ? "left" : "right") : dash),
-          h("td", { class: "num" }, v ? fmtFixed(v.wheels[i].lz_m, 3) : dash),
-          cell(report?.baseline.ks[i]),
-          cell(report?.equal?.ks[i]),
-          cell(report?.expert?.ks[i]),
-          cell(report?.baseline.cs[i]),
-          cell(report?.equal?.cs[i]),
-          cell(report?.expert?.cs[i]),
-        ),
-      );
-    }
-    replaceChildren(
-      this.#el.alloc,
-      h(
-        "table",
-        { class: "data", id: "alloc-table" },
-        h("caption", { class: "sr-only" }, "Stiffness and damping per wheel"),
-        h(
-          "thead",
-          {},
-          h("tr", {}, h("td", { colspan: "3" }), h("th", { scope: "colgroup", colspan: "3" }, "ks (kN/m)"), h("th", { scope: "colgroup", colspan: "3" }, "cs (kN s/m)")),
-          h("tr", {}, ["wheel", "side", "lz (m)", "baseline", "equal", "expert", "baseline", "equal", "expert"].map((x) => h("th", { scope: "col" }, x))),
-        ),
-        body,
-      ),
-    );
+    const columns = ALLOCS.map((a) => ({ label: a, alloc: has ? (a === "baseline" ? report.baseline : report[a]) : null }));
+    replaceChildren(this.#el.alloc, allocationTable({ id: "alloc-table", caption: "Stiffness and damping per wheel", vehicle: report?.setup?.vehicle ?? null, wheels, columns }));
   }
 
   #renderModes(report, rows) {
@@ -753,30 +728,11 @@ export class Results {
   // ----------------------------------------------------------------- charts ---
 
   #drawAllocationCharts(report) {
-    const n = report.baseline.ks.length;
-    const xs = Array.from({ length: n }, (_, i) => i + 1);
-    for (const [chart, key, unit, label] of [
-      [this.#charts.ks, "ks", "kN/m", "ks (kN/m)"],
-      [this.#charts.cs, "cs", "kN s/m", "cs (kN s/m)"],
-    ]) {
-      const series = [xSeries("wheel")];
-      const data = [xs];
-      ALLOCS.forEach((a, k) => {
-        const src = a === "baseline" ? report.baseline : report[a];
-        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], unit, { fill: `${ALLOC_COLORS[a]}cc`, width: 0, paths: groupedBars(k), points: { show: false }, fillTo: 0 }));
-        data.push(src[key].map((v) => v / 1e3));
-      });
-      chart.draw(
-        `bars-${n}`,
-        {
-          series,
-          axes: [{ ...axes("wheel", label)[0], splits: () => xs, values: (u, s) => s.map((v) => String(v)) }, axes("wheel", label)[1]],
-          scales: { x: { time: false, range: [0.5, n + 0.5] }, y: { range: (u, min, max) => [0, max * 1.08] } },
-          cursor: { drag: { x: false, y: false } },
-        },
-        data,
-      );
-    }
+    drawAllocationBars(
+      this.#charts.ks,
+      this.#charts.cs,
+      ALLOCS.map((a) => ({ label: ALLOC_LABEL[a], color: ALLOC_COLORS[a], alloc: a === "baseline" ? report.baseline : report[a] })),
+    );
   }
 
   #drawConvergence(report) {
@@ -881,11 +837,19 @@ export class Results {
     INDEX_SHORT.forEach((_, j) => {
       const series = [xSeries("v", "km/h")];
       const data = [speeds];
+      const unit = INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j];
       for (const a of ALLOCS) {
-        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j], { points: { show: true, size: 5 } }));
+        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], unit, { points: { show: true, size: 5 } }));
         data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.[a][j])));
       }
-      this.#charts[`sweep-${road}-${j}`].draw("sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
+      // On a duty cycle: the largest-share condition's own optimum beside the robust design.
+      const single = report.duty && pts.some((p) => p.single);
+      if (single) {
+        const c = report.setup.duty.conditions[report.duty.sweep_condition];
+        series.push(line(`optimum for ${conditionText(c)} alone`, SINGLE_COLOR, unit, { points: { show: true, size: 5 }, dash: [6, 3] }));
+        data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.single?.[0][j])));
+      }
+      this.#charts[`sweep-${road}-${j}`].draw(single ? "sweep-duty" : "sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
     });
   }
 }
@@ -894,16 +858,4 @@ function stopText(reason) {
   if (reason === "Stalled") return "stalled";
   if (reason === "MaxIterations") return "limit";
   return "–";
-}
-
-// Three bars per wheel side by side: series k of three takes the k-th third of the slot.
-function groupedBars(k) {
-  const width = 0.26;
-  return uPlot.paths.bars({
-    size: [1, Infinity],
-    disp: {
-      x0: { unit: 3, values: (u) => u.data[0].map((x) => x - 1.5 * width + k * width) },
-      size: { unit: 3, values: () => [width * 0.95] },
-    },
-  });
 }
