@@ -326,7 +326,7 @@ pub enum Goal {
 #[derive(Debug, Clone)]
 enum Optimizer {
     Swarm(Box<Swarm>),
-    Pattern(PatternSearch),
+    Pattern(Box<PatternSearch>),
 }
 
 impl Optimizer {
@@ -921,7 +921,7 @@ impl Search {
                 p.min_step,
                 p.max_evaluations,
             )?;
-            self.swarm = Optimizer::Pattern(ps);
+            self.swarm = Optimizer::Pattern(Box::new(ps));
         }
         Ok(())
     }
