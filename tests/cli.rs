@@ -1,19 +1,8 @@
 //! The command line, run as a user runs it.
 #![cfg(not(target_arch = "wasm32"))]
 
-use std::process::Command;
-
-fn trackride(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_trackride"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::trackride;
 
 #[test]
 fn simulate_json_has_the_documented_keys_and_agrees_with_the_library() {

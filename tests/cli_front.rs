@@ -1,19 +1,8 @@
 //! The `front` command, run as a user runs it.
 #![cfg(not(target_arch = "wasm32"))]
 
-use std::process::Command;
-
-fn trackride(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_trackride"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+use common::trackride;
 
 fn tmp(name: &str) -> String {
     let dir = std::env::temp_dir().join(format!("trackride-cli-front-{}", std::process::id()));

@@ -1,22 +1,11 @@
 //! The ride-metric commands, run as a user runs them.
 #![cfg(not(target_arch = "wasm32"))]
 
-use std::process::Command;
+mod common;
+use common::trackride;
 use trackride::ride::RideMetrics;
 use trackride::setup::Setup;
 use trackride::vehicle::{Allocation, Vehicle};
-
-fn trackride(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_trackride"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 #[test]
 fn simulate_reports_the_ride_metrics_of_the_library() {

@@ -41,6 +41,7 @@ fn config(cases: u32) -> ProptestConfig {
             "proptest-regressions/fuzz.txt",
         ))),
         max_shrink_iters: 2048,
+        rng_seed: common::proptest_seed(),
         ..ProptestConfig::default()
     }
 }

@@ -44,6 +44,7 @@ fn config(cases: u32) -> ProptestConfig {
         failure_persistence: Some(Box::new(FileFailurePersistence::Direct(REGRESSIONS))),
         // Cases are expensive; a failure is still shrunk, just not for minutes.
         max_shrink_iters: 64,
+        rng_seed: common::proptest_seed(),
         ..ProptestConfig::default()
     }
 }

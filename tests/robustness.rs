@@ -4,8 +4,6 @@
 //! regression fails the test instead of freezing the suite.
 
 use std::f64::consts::PI;
-use std::process::Command;
-use std::sync::mpsc;
 use std::time::Duration;
 use trackride::indexes::Constraints;
 use trackride::model::{hessenberg_qr_eigenvalues, Model};
@@ -14,18 +12,12 @@ use trackride::road::{RoadSetup, Spectrum};
 use trackride::setup::Setup;
 use trackride::vehicle::{Allocation, Vehicle};
 
-/// Runs `f` on its own thread and gives up after `secs`: a hang becomes a failure.
-fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(f());
-    });
-    rx.recv_timeout(Duration::from_secs(secs))
-        .unwrap_or_else(|_| panic!("{what} did not return within {secs} s"))
-}
+mod common;
+use common::{rel, trackride};
 
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs().max(1e-300)
+/// [`common::within`] with a deadline in seconds.
+fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    common::within(Duration::from_secs(secs), what, f)
 }
 
 fn with_wheels(f: impl Fn(&mut trackride::vehicle::Wheel)) -> Vehicle {
@@ -442,18 +434,6 @@ fn the_settling_time_is_sized_to_the_least_damped_mode_at_the_low_damping_corner
 // ---------------------------------------------------------------------------------------------
 // Command line
 // ---------------------------------------------------------------------------------------------
-
-fn trackride(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_trackride"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 #[test]
 fn the_cli_refuses_near_miss_names_and_flags_and_checks_the_report_path_first() {

@@ -13,6 +13,8 @@ use trackride::road::{Road, RoadSetup};
 use trackride::setup::Setup;
 use trackride::vehicle::{Allocation, Vehicle};
 
+mod common;
+
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
@@ -154,7 +156,7 @@ fn mode_strategy() -> impl Strategy<Value = Mode> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 24, rng_seed: common::proptest_seed(), ..ProptestConfig::default() })]
 
     /// Random allocations in every mode, speeds and seeds: fast = reference.
     #[test]

@@ -58,3 +58,64 @@ pub fn run_chunk(
     }
     done
 }
+
+/// Runs the `trackride` binary with `args` as a user would; returns its exit code (-1 when
+/// killed by a signal), stdout and stderr.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn trackride(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_trackride"))
+        .args(args)
+        .output()
+        .expect("the trackride binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Runs `f` on its own thread and gives up after `limit`: a hang becomes a test failure
+/// instead of a frozen suite. (The thread is left behind; the failing test ends the binary's
+/// interest in it.)
+#[cfg(not(target_arch = "wasm32"))]
+pub fn within<T: Send + 'static>(
+    limit: std::time::Duration,
+    what: &str,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(limit)
+        .unwrap_or_else(|_| panic!("{what} did not return within {limit:?}"))
+}
+
+/// Seed of the property tests' case generator (set it as `rng_seed` in each
+/// `ProptestConfig`). Fixed by default, so every run, CI's included, draws the same cases
+/// and a failure comes back with the same command. `PROPTEST_RNG_SEED=<u64>` picks another
+/// fixed seed; `PROPTEST_RNG_SEED=random` draws a fresh one and prints it (cargo shows it
+/// with a failing test's output), so that run can be repeated with `PROPTEST_RNG_SEED=<it>`.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn proptest_seed() -> proptest::test_runner::RngSeed {
+    use proptest::test_runner::RngSeed;
+    use std::hash::{BuildHasher, Hasher};
+    match std::env::var("PROPTEST_RNG_SEED") {
+        Err(_) => RngSeed::Fixed(PROPTEST_DEFAULT_SEED),
+        Ok(v) if v.eq_ignore_ascii_case("random") => {
+            // RandomState's keys come from the OS's random source, fresh per process.
+            let seed = std::collections::hash_map::RandomState::new()
+                .build_hasher()
+                .finish();
+            eprintln!("property-test cases from PROPTEST_RNG_SEED={seed}");
+            RngSeed::Fixed(seed)
+        }
+        Ok(v) => RngSeed::Fixed(v.trim().parse().unwrap_or_else(|_| {
+            panic!("PROPTEST_RNG_SEED must be a whole number (u64) or `random`, got {v:?}")
+        })),
+    }
+}
+
+/// The property tests' seed when `PROPTEST_RNG_SEED` is not set.
+#[cfg(not(target_arch = "wasm32"))]
+pub const PROPTEST_DEFAULT_SEED: u64 = 20_261_215;

@@ -5,6 +5,20 @@ import { test } from "node:test";
 import { assertNoErrors, openPage } from "./browser.mjs";
 import { atPhase, pageReady, runStudy, setBudget, waitEnded, until } from "./helpers.mjs";
 
+/**
+ * Lets everything the cancelled run could still do happen, in event order rather than after a
+ * guessed pause: a round trip through the study driver's worker (its replies come in order, so
+ * every answer to a message sent before the cancel has been handled when this one arrives),
+ * then two frames, so the continuations of those answers have run too. The pool's workers are
+ * terminated, so they can send nothing.
+ */
+async function settled(page) {
+  await page.evaluate(async () => {
+    await window.trackride.wasmMemory();
+    await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+  });
+}
+
 test("progress moves, cancel stops the workers and keeps the finished part", async (t) => {
   const { page, errors } = await openPage(t, "/");
   await pageReady(page);
@@ -29,7 +43,7 @@ test("progress moves, cancel stops the workers and keeps the finished part", asy
     assert.equal(await page.evaluate(() => window.trackride.runStatus()), "cancelled");
     assert.equal(await page.evaluate(() => window.trackride.workerCount()), 0);
     const before = await page.evaluate(() => window.trackride.poolStats());
-    await page.waitForTimeout(700);
+    await settled(page);
     const after = await page.evaluate(() => window.trackride.poolStats());
     assert.deepEqual(after, before, "no job was sent or finished after the cancel");
     assert.equal(await page.evaluate(() => window.trackride.workerCount()), 0);

@@ -30,28 +30,34 @@ test("worker faults: replaced and retried once, then the run stops cleanly", asy
   await t.test("a worker terminated mid-study is replaced, its job retried, same report; the page stays responsive", async (st) => {
     const before = await page.evaluate(() => window.trackride.poolStats());
     await page.click("#run-study");
-    // In the fused stage, the first frame a worker is busy: terminate it from outside, and
-    // meanwhile measure how late the page's timers fire (an unresponsive page fires late).
-    const { held, lagMs } = await page.evaluate(
+    // In the fused stage, the first frame a worker is busy: terminate it from outside. Meanwhile
+    // measure what responsiveness means without a clock bound, so a busy machine cannot fail
+    // it: the page keeps drawing frames after the kill while the run goes on (the respawn and
+    // retry do not hold the main thread), and the page's own long tasks (over 50 ms, from the
+    // long-task observer) fill less than half of the run (core work on the main thread would
+    // fill nearly all of it, however slow the machine).
+    const { held, framesAfterKill, busyMs, runMs } = await page.evaluate(
       () =>
         new Promise((resolve, reject) => {
-          let lagMs = 0;
-          let last = performance.now();
-          const timer = setInterval(() => {
-            const now = performance.now();
-            lagMs = Math.max(lagMs, now - last - 20);
-            last = now;
-          }, 20);
+          let busyMs = 0;
+          const observer = new PerformanceObserver((list) => {
+            for (const e of list.getEntries()) busyMs += e.duration;
+          });
+          observer.observe({ type: "longtask" });
           let held = null;
+          let framesAfterKill = 0;
           const t0 = performance.now();
           const tick = () => {
+            if (held !== null) framesAfterKill += 1;
             if (held === null && window.trackride.progress()?.phase === "fused") held = window.trackride.killWorker();
             if (window.trackride.runStatus() !== "running") {
-              clearInterval(timer);
+              const runMs = performance.now() - t0;
+              // Entries of the last frames are delivered on the observer's next turn.
+              for (const e of observer.takeRecords()) busyMs += e.duration;
+              observer.disconnect();
               if (held === null) reject(new Error("no worker was busy in the fused stage"));
-              else resolve({ held, lagMs });
-            } else if (performance.now() - t0 > 60_000) reject(new Error("the study did not end"));
-            else requestAnimationFrame(tick);
+              else resolve({ held, framesAfterKill, busyMs, runMs });
+            } else requestAnimationFrame(tick);
           };
           tick();
         }),
@@ -65,8 +71,9 @@ test("worker faults: replaced and retried once, then the run stops cleanly", asy
     assert.equal(await page.evaluate(() => window.trackride.workerCount()), await page.evaluate(() => window.trackride.poolSize()));
     // The pool's workers and the study driver's: the terminated one is gone.
     assert.equal(page.workers().length, (await page.evaluate(() => window.trackride.poolSize())) + 1, "the terminated worker is gone");
-    st.diagnostic(`timer lag during the faulted run: ${lagMs.toFixed(0)} ms`);
-    assert.ok(lagMs < 500, `the page's timers ran up to ${lagMs.toFixed(0)} ms late during the run`);
+    st.diagnostic(`faulted run: ${runMs.toFixed(0)} ms, ${framesAfterKill} frames after the kill, main-thread long tasks ${busyMs.toFixed(0)} ms`);
+    assert.ok(framesAfterKill >= 2, `the page drew ${framesAfterKill} frames between the kill and the end of the run`);
+    assert.ok(busyMs < 0.5 * runMs, `the page's own long tasks took ${busyMs.toFixed(0)} ms of the ${runMs.toFixed(0)} ms run`);
   });
 
   await t.test("a job that fails twice ends the run and keeps the finished searches", async () => {
