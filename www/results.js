@@ -16,12 +16,15 @@
 import uPlot from "./vendor/uPlot.esm.js";
 import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
-import { fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
+import { conditionText, DutyResults } from "./duty-results.js";
+import { EXTRA_INDEXES, fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 
 const ALLOCS = ["baseline", "equal", "expert"];
 const ALLOC_LABEL = { baseline: "baseline", equal: "equal weights", expert: "expert weights" };
 const ROADS = ["paved", "gobi", "rough", "gravel"];
 const RUNS = ["PI1", "PI2", "PI3", "PI4", "PI5", "equal", "expert"];
+/** The sweep's extra series on a duty cycle: the largest-share condition's own optimum. */
+const SINGLE_COLOR = "#15803d";
 const RUN_LABEL = [...INDEX_NAMES.map((n) => `${n} (e0)`), "equal weights (U)", "expert weights (U)"];
 
 /**
@@ -70,6 +73,8 @@ export class Results {
   #link;
   /** Which fused optimum the summary recommends: "equal" or "expert". */
   #choice = "equal";
+  /** The duty-cycle section (duty-results.js). */
+  #duty;
 
   /**
    * @param {HTMLElement} root the #results section; its sub-sections are filled here.
@@ -102,6 +107,7 @@ export class Results {
     this.#renderModes(null, wheels + 3);
     for (const c of Object.values(this.#charts)) c.clear();
     this.#buildSweep(setup.study.sweep);
+    this.#duty.reset(setup);
   }
 
   /** The last report rendered. */
@@ -136,6 +142,7 @@ export class Results {
     this.#report = report;
     if (statusText) this.#el.status.textContent = statusText;
     this.#renderE0(report);
+    this.#duty.render(report);
     const sig = (name, value) => {
       if (this.#seen[name] === value) return false;
       this.#seen[name] = value;
@@ -299,6 +306,7 @@ export class Results {
     this.#el.sweepCsv = h("button", { type: "button", id: "sweep-csv", disabled: true, onclick: () => this.#downloadCsv("sweep") }, "Download sweep CSV");
     this.#section("res-sweep", "Speed sweep on the four GJB roads (Figures 8–11)", "all", h("div", { class: "row-actions" }, this.#el.sweepCsv), this.#el.sweep);
     this.#buildSweep(false);
+    this.#duty = new DutyResults(this);
 
     this.#renderTop(null, 12);
     this.#renderE0(null);
@@ -482,21 +490,31 @@ export class Results {
   // ----------------------------------------------------------------- tables ---
 
   #renderE0(report) {
-    const rows = INDEX_NAMES.map((name, j) => {
-      const o = report?.singles?.[j];
-      const e0 = report?.e0?.[j];
+    // One row per single-index search: its e0, the baseline's value, and its certificate.
+    const row = (attrs, head, e0, base, o) => {
       const c = o?.certificate;
       const warn = certWarning(c);
       return h(
         "tr",
-        {},
-        h("th", { scope: "row" }, INDEX_SHORT[j], h("span", { class: "index-name" }, nameWithUnit(j))),
+        attrs,
+        head,
         h("td", { class: "num" }, e0 !== undefined && e0 !== null ? fmt(e0) : o ? fmt(o.value) : dash),
-        h("td", { class: "num" }, report ? fmt(report.baseline.pi[j]) : dash),
+        h("td", { class: "num" }, base !== undefined && base !== null ? fmt(base) : dash),
         h("td", { class: "num" }, o ? `${o.iterations} (${stopText(o.stop_reason)})` : dash),
         h("td", { class: "num" }, o ? String(o.evaluations) : dash),
         h("td", { class: warn ? "num cert-bad" : "num" }, c ? `${fmtFixed(c.spread_percent, 3)} %` : dash, warn ? h("span", { class: "cert-flag", title: warn }, " ⚠") : null),
       );
+    };
+    const rows = INDEX_NAMES.map((name, j) =>
+      row({}, h("th", { scope: "row" }, INDEX_SHORT[j], h("span", { class: "index-name" }, nameWithUnit(j))), report?.e0?.[j], report?.baseline.pi[j], report?.singles?.[j]),
+    );
+    // Extra indexes (ride metrics the set-up adds) have their own searches, after the five.
+    (report?.extra_indexes ?? []).forEach((key, k) => {
+      const x = EXTRA_INDEXES[key];
+      const ride = report.baseline.ride;
+      const base = ride ? (key === "aw" ? ride.aw_m_per_s2 : ride.absorbed_power_w) : null;
+      const head = h("th", { scope: "row" }, x.short, h("span", { class: "index-name" }, `e0: ${x.name.split(" ").slice(1).join(" ")} (${x.unit})`));
+      rows.push(row({ "data-extra": key }, head, report.e0_extra?.[k], base, report.extra_singles?.[k]));
     });
     replaceChildren(
       this.#el.e0,
@@ -871,11 +889,19 @@ export class Results {
     INDEX_SHORT.forEach((_, j) => {
       const series = [xSeries("v", "km/h")];
       const data = [speeds];
+      const unit = INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j];
       for (const a of ALLOCS) {
-        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], INDEX_UNITS[j] === "–" ? "" : INDEX_UNITS[j], { points: { show: true, size: 5 } }));
+        series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], unit, { points: { show: true, size: 5 } }));
         data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.[a][j])));
       }
-      this.#charts[`sweep-${road}-${j}`].draw("sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
+      // On a duty cycle: the largest-share condition's own optimum beside the robust design.
+      const single = report.duty && pts.some((p) => p.single);
+      if (single) {
+        const c = report.setup.duty.conditions[report.duty.sweep_condition];
+        series.push(line(`optimum for ${conditionText(c)} alone`, SINGLE_COLOR, unit, { points: { show: true, size: 5 }, dash: [6, 3] }));
+        data.push(speeds.map((v) => finite(pts.find((p) => p.speed_kmh === v)?.single?.[0][j])));
+      }
+      this.#charts[`sweep-${road}-${j}`].draw(single ? "sweep-duty" : "sweep", { series, axes: axes("speed (km/h)", `${INDEX_SHORT[j]} (${INDEX_UNITS[j]})`) }, data);
     });
   }
 }
