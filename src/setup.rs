@@ -181,7 +181,7 @@ impl Setup {
             InputError::new(
                 "design.cs_bounds_ns_per_m[1]",
                 format!(
-                    "at this lowest damping the vehicle's least-damped mode takes longer than {MAX_SETTLE_S} s to settle ({SETTLE_TIME_CONSTANTS} time constants), or does not decay at all: too little damping leaves the body ringing, and dampers far stiffer than the springs lock the wheels to the body, which then creeps or bounces on the tyres alone; bring the lower damping bound towards real dampers' values (Table 4: 4.08e3 to 1.65e5 N s/m)"
+                    "at this lowest damping the vehicle's least-damped mode takes longer than {MAX_SETTLE_S} s to settle ({SETTLE_TIME_CONSTANTS} time constants), or does not decay at all: too little damping leaves the body ringing, and a damper far stiffer than its spring lets the wheel creep back only at ks/cs per second; bring the lower damping bound towards real dampers' values (Table 4: 4.08e3 to 1.65e5 N s/m)"
                 ),
             )
         })?;
