@@ -15,9 +15,10 @@
 import { allocationTable, drawAllocationBars } from "./allocation.js";
 import { budgets } from "./budgets.js";
 import { ALLOC_COLORS, Chart, axes, line, xSeries } from "./charts.js";
+import { DriverRun } from "./driver-run.js";
 import { DriverClient } from "./driver.js";
 import { downloadBlob, h, replaceChildren } from "./dom.js";
-import { BudgetExceeded, Cancelled, describe, fromCore, InputProblem } from "./errors.js";
+import { BudgetExceeded, describe, InputProblem } from "./errors.js";
 import { fmt, fmtCount, fmtDuration, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS } from "./format.js";
 
 /** The core's FrontSettings defaults and range (src/front.rs). */
@@ -35,168 +36,29 @@ const unitText = (j) => (INDEX_UNITS[j] === "–" ? "" : ` ${INDEX_UNITS[j]}`);
 const modelKey = (s) => JSON.stringify([s.vehicle, s.conditions, s.constraints, s.design, s.duty ?? null, s.extra ?? null]);
 
 /** One computation of a front: the driver's batches out to the pool, the ratings back. */
-class FrontRun {
-  #driver;
-  #pool;
-  #chunk;
-  #key;
-  #inFlight = 0;
-  #ended = false;
-  #stopping = false;
-  #resolve;
-  #snapshotting = null;
-  #snapshotAgain = false;
-  #reportKey = null;
-  onUpdate = () => {};
-  onReport = () => {};
-  status = "running";
-  error = null;
-  lastProgress = null;
-  /** {report, csv} from the core, null before the first. */
-  lastSnapshot = null;
-  startedAt = 0;
-  endedAt = 0;
-
+class FrontRun extends DriverRun {
   constructor({ driver, pool, setup, key }) {
-    this.setup = setup;
-    this.#driver = driver;
-    this.#pool = pool;
-    this.#key = key;
-    // About two batches per worker and generation of each search, as the study chunks.
-    this.#chunk = Math.max(1, Math.ceil(setup.pso.particles / (2 * pool.size)));
-    this.finished = new Promise((r) => (this.#resolve = r));
-  }
-
-  async start() {
-    this.startedAt = performance.now();
-    let reply;
-    try {
-      reply = await this.#driver.call("front_start", { setup: this.setup, chunk: this.#chunk }, { step: "starting the front (validation and the baseline evaluation)", budgetMs: budgets.startStudyMs });
-    } catch (e) {
-      this.#end("failed", fromCore(e));
-      return this.finished;
-    }
-    if (!this.#stopping) this.#take(reply);
-    return this.finished;
-  }
-
-  cancel() {
-    if (this.#ended || this.#stopping) return;
-    this.#stopping = true;
-    this.#pool.terminate();
-    const stop = setTimeout(() => {
-      this.#driver.terminate();
-      this.#end("cancelled");
-    }, budgets.cancelMs);
-    this.#driver
-      .call("front_cancel", {}, { step: "cancelling the front", budgetMs: budgets.completeJobMs })
-      .then((r) => (this.lastProgress = r.progress))
-      .then(() => this.#finalReport())
-      .catch(() => {})
-      .finally(() => {
-        clearTimeout(stop);
-        this.#end("cancelled");
-      });
-  }
-
-  #refreshReport() {
-    if (this.#snapshotting) {
-      this.#snapshotAgain = true;
-      return this.#snapshotting;
-    }
-    this.#snapshotting = this.#driver
-      .call("front_snapshot", {}, { step: "building the front's report", budgetMs: budgets.reportMs })
-      .then((snap) => {
-        this.lastSnapshot = snap;
-        this.onReport();
-      })
-      .catch((e) => this.#failWith(e))
-      .finally(() => {
-        this.#snapshotting = null;
-        if (this.#snapshotAgain && !this.#ended) {
-          this.#snapshotAgain = false;
-          this.#refreshReport();
-        }
-      });
-    return this.#snapshotting;
-  }
-
-  async #finalReport() {
-    while (this.#snapshotting) await this.#snapshotting;
-    this.#snapshotAgain = false;
-    await this.#refreshReport();
-  }
-
-  #take({ batches, progress, finished }) {
-    this.lastProgress = progress;
-    // The front grows when a search ends: fetch it then, so the chart fills in as it runs.
-    const key = `${progress.phase}|${progress.searches_done}`;
-    if (key !== this.#reportKey && !finished) {
-      this.#reportKey = key;
-      this.#refreshReport();
-    }
-    if (finished) {
-      this.#stopping = true;
-      this.#finalReport().finally(() => this.#end(this.error ? "failed" : "done"));
-      return;
-    }
-    for (const b of batches) this.#dispatch(b);
-    if (batches.length === 0 && this.#inFlight === 0) this.#failWith(new Error("the front stalled with no work to do"));
-  }
-
-  #dispatch(batch) {
-    this.#inFlight += 1;
-    const n = batch.positions.length;
-    const what = `search ${batch.run + 1}`;
-    this.#pool
-      .front(batch.positions, this.setup, this.#key, { step: `rating ${n} design${n === 1 ? "" : "s"} for ${what} of the front`, budgetMs: budgets.jobMs + budgets.perAllocationMs * n })
-      .then(
-        ({ output }) => {
-          if (this.#stopping) return;
-          return this.#driver.call("front_complete", { id: batch.id, ratings: output }, { step: `handing ratings for ${what} to the front's driver`, budgetMs: budgets.completeJobMs }).then((reply) => {
-            this.#inFlight -= 1;
-            if (this.#stopping) return;
-            this.#take(reply);
-            this.onUpdate();
-          });
+    super({
+      driver,
+      pool,
+      setup,
+      // About two batches per worker and generation of each search, as the study chunks.
+      chunk: Math.max(1, Math.ceil(setup.pso.particles / (2 * pool.size))),
+      protocol: {
+        noun: "front",
+        calls: { start: "front_start", cancel: "front_cancel", snapshot: "front_snapshot", complete: "front_complete" },
+        startStep: "starting the front (validation and the baseline evaluation)",
+        snapshotStep: "building the front's report",
+        items: (reply) => reply.batches,
+        // The front grows when a search ends: fetch it then, so the chart fills in as it runs.
+        reportKey: (progress) => `${progress.phase}|${progress.searches_done}`,
+        run: (batch) => {
+          const n = batch.positions.length;
+          return pool.front(batch.positions, setup, key, { step: `rating ${n} design${n === 1 ? "" : "s"} for search ${batch.run + 1} of the front`, budgetMs: budgets.jobMs + budgets.perAllocationMs * n });
         },
-        (e) => {
-          this.#inFlight -= 1;
-          if (e instanceof Cancelled) return;
-          throw e;
-        },
-      )
-      .catch((e) => this.#failWith(e));
-  }
-
-  #failWith(e) {
-    if (this.#ended) return;
-    const err = e?.cause instanceof BudgetExceeded ? e.cause : fromCore(e);
-    if (this.error) return;
-    this.error = err;
-    if (this.#stopping && this.#driver.alive) return;
-    this.#stopping = true;
-    this.#pool.terminate();
-    if (!this.#driver.alive) {
-      this.#end("failed");
-      return;
-    }
-    this.#driver
-      .call("front_cancel", {}, { step: "stopping the front", budgetMs: budgets.completeJobMs })
-      .then(() => this.#finalReport())
-      .catch(() => {})
-      .finally(() => this.#end("failed"));
-  }
-
-  #end(status, error = null) {
-    if (this.#ended) return;
-    if (error && !this.error) this.error = error;
-    this.#ended = true;
-    this.#stopping = true;
-    this.status = status;
-    this.endedAt = performance.now();
-    this.onUpdate();
-    this.#resolve({ status, error: this.error });
+        completion: (batch, output) => [{ id: batch.id, ratings: output }, `handing ratings for search ${batch.run + 1} to the front's driver`],
+      },
+    });
   }
 }
 

@@ -48,8 +48,9 @@ test("a duty cycle: edit, run, per-condition table, sweep, share the link", asyn
     assert.deepEqual(duty.conditions, DUTY);
     assert.deepEqual(duty.aggregate, ["mean", "worst", "mean", "mean", "mean"]);
     // The shares shown normalised (3/3.3 and 0.3/3.3) and flagged as the weights are.
-    await until(page, () => document.querySelector('[data-duty-share="1"]').textContent !== "–");
-    assert.equal(await page.textContent('[data-duty-share="1"]'), "90.9 %");
+    // The shown shares follow the core's answer after the form's validation: wait for that
+    // answer (the shares shown before the edit are the old ones, not a dash).
+    await until(page, () => document.querySelector('[data-duty-share="1"]').textContent === "90.9 %");
     assert.equal(await page.textContent('[data-duty-share="2"]'), "9.1 %");
     assert.match(await page.textContent("#duty-note"), /summed to 3\.3000, not 1, and were normalised/);
   });
