@@ -79,7 +79,7 @@ export class RidePanel {
     this.#chart = new Chart(chartHost, {
       title: "Driver vertical acceleration over the obstacle",
       description: "Driver acceleration in g against time, filtered (30 Hz) and unfiltered, with the 2.5 g line",
-      fileName: "trackride-obstacle.png",
+      fileName: "trackride-obstacle",
       onDemand: true,
     });
   }
@@ -144,11 +144,12 @@ export class RidePanel {
         }),
       );
     });
+    const roadAxes = axes("road", "speed (km/h)");
     this.#barsChart.draw(
       "ride-limit-bars",
       {
         series,
-        axes: [{ ...axes("road", "speed (km/h)")[0], splits: () => xs, values: (u, s) => s.map((v) => ROADS[v - 1] ?? "") }, axes("road", "speed (km/h)")[1]],
+        axes: [{ ...roadAxes[0], splits: () => xs, values: (u, s) => s.map((v) => ROADS[v - 1] ?? "") }, roadAxes[1]],
         scales: { x: { time: false, range: [0.5, ROADS.length + 0.5] }, y: { range: [0, 105] } },
         cursor: { drag: { x: false, y: false } },
       },
@@ -165,7 +166,8 @@ export class RidePanel {
       this.#shockStatus.textContent = "Run a study first: the response uses its set-up and allocations.";
       return;
     }
-    const shock = { height_in: Number(this.#height.value), speed_kmh: Number(this.#speed.value), one_track: false, sample_step_s: 5e-4, lead_m: 1.0, wheel_radius_m: 0.33 };
+    // The rest of the crossing (time step, lead-in, wheel radius) takes the core's defaults.
+    const shock = { height_in: Number(this.#height.value), speed_kmh: Number(this.#speed.value), one_track: false };
     this.#shockStatus.textContent = "Computing the crossing in a worker…";
     try {
       const { output: r } = await this.#pool.ride("shock", setup, { allocation: this.#allocation(report, which), shock }, { step: "the obstacle response", budgetMs: budgets.simulationMs });
