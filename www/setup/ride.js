@@ -92,6 +92,5 @@ export class RidePanel {
     const whole = h("div", {});
     rows[0].before(whole);
     whole.append(this.#ui.target("extra", whole), this.#ui.target("constraints.ride_limits", whole));
-    this.#ui.changed();
   }
 }
