@@ -619,6 +619,9 @@ impl SearchMethod {
     }
 }
 
+/// Largest design (variables) that gets three restarts by default; larger ones get two.
+pub const AUTO_RESTARTS_MAX_VARIABLES: usize = 12;
+
 /// Evaluations the default study may spend in all (search + polish + repair, all runs).
 pub const DEFAULT_STUDY_BUDGET: usize = 60_000;
 
@@ -630,7 +633,8 @@ pub struct SearchSettings {
     pub method: SearchMethod,
     /// Independent swarms per optimum (robust only). Each gets `pso.particles` particles and
     /// `pso.max_iterations / restarts` generations (rounded up), so the swarms together cost
-    /// no more than the paper's one swarm; the stall window shrinks in proportion.
+    /// no more than the paper's one swarm; the stall window shrinks in proportion. 0 (the
+    /// default) sizes it by the design: see [`SearchSettings::restarts_for`].
     pub restarts: usize,
     /// Pattern-search evaluations allowed per restart, per design variable (robust only);
     /// never more than that restart's swarm budget.
@@ -652,7 +656,7 @@ impl Default for SearchSettings {
     fn default() -> Self {
         SearchSettings {
             method: SearchMethod::Robust,
-            restarts: 3,
+            restarts: 0,
             polish_evaluations_per_variable: 50,
             polish_initial_step: 0.05,
             polish_min_step: 1e-4,
@@ -668,7 +672,7 @@ impl SearchSettings {
     }
 
     pub fn validate(&self) -> Result<(), InputError> {
-        check_count("search.restarts", self.restarts, RESTARTS.0, RESTARTS.1)?;
+        check_count("search.restarts", self.restarts, 0, RESTARTS.1)?;
         check_count(
             "search.polish_evaluations_per_variable",
             self.polish_evaluations_per_variable,
@@ -702,10 +706,22 @@ impl SearchSettings {
         Ok(())
     }
 
+    /// Restarts per optimum for a design of `variables` variables: the setting, or with 0
+    /// three up to 12 variables (symmetric and uniform mode) and two beyond (free mode, 24).
+    /// Within the study's budget a longer swarm is worth more than a third restart in 24
+    /// dimensions, and fewer in 12 (`bench --optima`, docs/MODEL.md §7).
+    pub fn restarts_for(&self, variables: usize) -> usize {
+        match self.restarts {
+            0 if variables > AUTO_RESTARTS_MAX_VARIABLES => 2,
+            0 => 3,
+            r => r,
+        }
+    }
+
     /// Swarm settings for one restart of a robust search: the same coefficients, the
     /// generation cap and the stall window divided among the restarts.
-    pub fn restart_settings(&self, pso: &PsoSettings) -> PsoSettings {
-        let r = self.restarts.max(1);
+    pub fn restart_settings(&self, pso: &PsoSettings, variables: usize) -> PsoSettings {
+        let r = self.restarts_for(variables);
         PsoSettings {
             max_iterations: pso.max_iterations.div_ceil(r).max(1),
             stall_iterations: pso.stall_iterations.div_ceil(r).max(1),

@@ -285,9 +285,10 @@ case! {
         for o in r.singles.iter().flatten().chain(r.equal.iter()).chain(r.expert.iter()) {
             let c = o.certificate.as_ref().unwrap();
             assert_eq!(c.method, SearchMethod::Robust);
-            assert_eq!(c.restarts, 3);
-            assert_eq!(c.restart_values.len(), 3);
-            assert_eq!(o.restart_histories.len(), 3);
+            let restarts = trackride::pso::SearchSettings::default().restarts_for(2);
+            assert_eq!(c.restarts, restarts);
+            assert_eq!(c.restart_values.len(), restarts);
+            assert_eq!(o.restart_histories.len(), restarts);
             let best = c.restart_values.iter().cloned().fold(f64::INFINITY, f64::min);
             let worst = c.restart_values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             assert_eq!((c.best, c.worst), (best, worst), "{}", o.name);
@@ -369,9 +370,9 @@ case! {
         let r = run_serial(&s).unwrap();
         assert!(total(&r) <= s.search.budget_evaluations, "spent {} of {}", total(&r), s.search.budget_evaluations);
         for o in r.singles.iter().flatten() {
-            assert_eq!(o.certificate.as_ref().unwrap().restarts, 3);
+            assert_eq!(o.certificate.as_ref().unwrap().restarts, s.search.restarts_for(2));
         }
-        // 1 000 evaluations leave each search 135: less than one generation of three
+        // 1 000 evaluations leave each search 135: less than one generation of the
         // restarts of 200 particles.
         s.search.budget_evaluations = 1_000;
         s.pso.particles = 200;

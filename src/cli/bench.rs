@@ -166,9 +166,16 @@ fn reference_run(
     dir: Option<&std::path::Path>,
 ) -> Result<StudyReport, Failure> {
     let path = dir.map(|d| d.join(format!("{tag}-x{factor}.json")));
-    if let Some(text) = path.as_ref().and_then(|p| std::fs::read_to_string(p).ok()) {
-        if let Ok(r) = serde_json::from_str::<StudyReport>(&text) {
-            return Ok(r);
+    if let Some(p) = &path {
+        if let Ok(text) = std::fs::read_to_string(p) {
+            // A saved reference that no longer reads is an error, not a reason to spend
+            // another half hour recomputing it silently.
+            return serde_json::from_str::<StudyReport>(&text).map_err(|e| {
+                Failure::Usage(format!(
+                    "the saved reference {} does not read as a study report ({e}); delete it to recompute",
+                    p.display()
+                ))
+            });
         }
     }
     let r = run_native(&reference_setup(setup, factor), threads)?;

@@ -3,7 +3,7 @@
 
 use crate::front::{FrontSettings, MAX_POINTS, MIN_POINTS};
 use crate::objective::Design;
-use crate::pso::{SearchSettings, MAX_ITERATIONS, PARTICLES, RESTARTS};
+use crate::pso::{MAX_ITERATIONS, PARTICLES, RESTARTS};
 use crate::response::{Conditions, MAX_SEED, SPEED_KMH};
 use crate::ride::ride_limit::{self, RideLimit, MAX_ABSORBED_POWER_W, MAX_AW_M_PER_S2};
 use crate::ride::shock::{self, ShockSetup};
@@ -156,10 +156,10 @@ fn setup_flags() -> Vec<Flag> {
         flag(
             "--restarts N",
             format!(
-                "restarts of the robust search, {} to {}; default {}",
+                "restarts of the robust search, {} to {}; default 3 up to {} design variables (symmetric, uniform), 2 beyond (free)",
                 RESTARTS.0,
                 RESTARTS.1,
-                SearchSettings::default().restarts
+                crate::pso::AUTO_RESTARTS_MAX_VARIABLES
             ),
         ),
         threads(),

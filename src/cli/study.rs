@@ -240,6 +240,7 @@ pub fn study(args: &[String]) -> Result<(), Failure> {
 pub fn study_text(r: &StudyReport) -> String {
     let mut s = String::new();
     let c = &r.setup.conditions;
+    let d = r.setup.design.bounds(&r.setup.vehicle).dimension();
     let _ = writeln!(
         s,
         "study: road {} at {} km/h, seed {}, {:?} allocation, {} particles × up to {} iterations, search {}",
@@ -253,8 +254,8 @@ pub fn study_text(r: &StudyReport) -> String {
             crate::pso::SearchMethod::Paper => "paper (one swarm)".to_string(),
             crate::pso::SearchMethod::Robust => format!(
                 "robust ({} restarts of ≤ {} iterations, each polished)",
-                r.setup.search.restarts,
-                r.setup.search.restart_settings(&r.setup.pso).max_iterations
+                r.setup.search.restarts_for(d),
+                r.setup.search.restart_settings(&r.setup.pso, d).max_iterations
             ),
         }
     );

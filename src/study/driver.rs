@@ -89,6 +89,8 @@ struct Branch {
     swarm_best: Option<f64>,
     swarm_evaluations: usize,
     polish_evaluations: usize,
+    /// Designs of this restart kept for the fused searches' starts.
+    rated: usize,
 }
 
 impl Branch {
@@ -246,6 +248,14 @@ impl RunPlan {
 /// searches divides the rest.
 const REPAIR_RESERVE_FRACTION: f64 = 0.05;
 
+/// Designs the single-index searches rated that start each fused search (the best under its
+/// U, after the single-index optima). Measured with `bench --optima`, docs/MODEL.md §7.
+const FUSED_RATED_STARTS: usize = 3;
+
+/// Most rated designs the study keeps for those starts (a default study rates about 40 000
+/// in its single-index searches; a duty cycle's or a long search's beyond this are not kept).
+const RATED_CAP: usize = 200_000;
+
 /// The plan of one search for a setup, fitted into `allowance` evaluations if given: the
 /// polish caps stay, the generations per restart shrink until the whole plan fits, and an
 /// allowance too small for one generation of every restart leaves one restart whose polish
@@ -260,11 +270,11 @@ fn run_plan(setup: &Setup, allowance: Option<usize>) -> RunPlan {
             polish_cap: 0,
         },
         SearchMethod::Robust => {
-            let s = search.restart_settings(&setup.pso);
             let d = setup.design.bounds(&setup.vehicle).dimension();
+            let s = search.restart_settings(&setup.pso, d);
             let n = s.particles;
             let mut plan = RunPlan {
-                restarts: search.restarts.max(1),
+                restarts: search.restarts_for(d),
                 particles: n,
                 generations: s.max_iterations,
                 polish_cap: (search.polish_evaluations_per_variable * d).min(n * s.max_iterations),
@@ -342,7 +352,7 @@ fn restart_swarms(
             let plan = run_plan(setup, allowance);
             let settings = PsoSettings {
                 max_iterations: plan.generations,
-                ..search.restart_settings(&setup.pso)
+                ..search.restart_settings(&setup.pso, bounds.dimension())
             };
             let restarts = plan.restarts;
             let n = settings.particles;
@@ -412,6 +422,7 @@ fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
         swarm_best: None,
         swarm_evaluations: 0,
         polish_evaluations: 0,
+        rated: 0,
     }
 }
 
@@ -459,6 +470,10 @@ pub struct StudyDriver {
     finish_issued: bool,
     /// Every rated allocation on a duty cycle (empty without one).
     archive: Archive,
+    /// Every feasible design the single-index searches rated, with the indexes a fused
+    /// objective needs (PI1..PI5 and the ride metrics, not the per-wheel data): once e0 is
+    /// known, the best of them under U start the fused searches, at no extra evaluation.
+    rated: Vec<(Vec<f64>, Indexes)>,
     /// The finish stage's ratings on every condition (baseline, equal, expert, then each
     /// condition's single-condition optimum), and those optima's archive entries.
     conditions: Option<Vec<DutyIndexes>>,
@@ -576,6 +591,7 @@ impl StudyDriver {
             sweep_plan,
             finish_issued: false,
             archive: Archive::default(),
+            rated: Vec::new(),
             conditions: None,
             singles_by_condition: Vec::new(),
         };
@@ -973,14 +989,33 @@ impl StudyDriver {
         );
         let bounds = self.setup.design.bounds(&self.setup.vehicle);
         let run = &mut self.runs[r];
+        let share = RATED_CAP / (5 + self.extras.len()) / run.branches.len().max(1);
         let br = &mut run.branches[b];
         let results = std::mem::take(&mut br.results);
         let positions = br.ask().to_vec();
         let mut pairs = Vec::with_capacity(results.len());
+        // Each restart keeps at most its share of the cap, in its own order, so which designs
+        // are kept does not depend on the order the restarts' jobs completed in.
+        let keep = self.phase == Phase::Singles && self.setup.search.method == SearchMethod::Robust;
         for (k, res) in results.into_iter().enumerate() {
             let (value, violation, ix) =
                 res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
             pairs.push((value, violation));
+            if keep
+                && br.rated < share
+                && ix.violation == 0.0
+                && ix.pi.iter().all(|p| p.is_finite())
+            {
+                br.rated += 1;
+                self.rated.push((
+                    positions[k].clone(),
+                    Indexes {
+                        max_disp: Vec::new(),
+                        limit_hits: Vec::new(),
+                        ..ix.clone()
+                    },
+                ));
+            }
             let cand = Candidate {
                 position: positions[k].clone(),
                 value,
@@ -1205,9 +1240,37 @@ impl StudyDriver {
                 e0,
                 extra: self.extra_terms(k),
             };
+            // ... and from the designs the single-index searches already rated that are best
+            // under this U (known only now that e0 is): free starts near the compromise.
+            if self.setup.search.method == SearchMethod::Robust {
+                start.extend(self.best_rated(&goal, FUSED_RATED_STARTS));
+            }
             self.start_run(r, goal, &start, round, allowance)?;
         }
         Ok(())
+    }
+
+    /// The `n` best distinct designs the single-index searches rated, under `goal`; ties go
+    /// to the smaller position in lexicographic order, so the choice does not depend on the
+    /// order the jobs completed in.
+    fn best_rated(&self, goal: &Goal, n: usize) -> Vec<Vec<f64>> {
+        let mut scored: Vec<(f64, &Vec<f64>)> = self
+            .rated
+            .iter()
+            .map(|(x, ix)| (goal.value(ix), x))
+            .filter(|(u, _)| u.is_finite())
+            .collect();
+        scored.sort_by(|a, b| a.0.total_cmp(&b.0).then_with(|| lexicographic(a.1, b.1)));
+        let mut out: Vec<Vec<f64>> = Vec::with_capacity(n);
+        for (_, x) in scored {
+            if out.len() == n {
+                break;
+            }
+            if !out.contains(x) {
+                out.push(x.clone());
+            }
+        }
+        out
     }
 
     pub fn progress(&self) -> Progress {
