@@ -14,6 +14,7 @@
 // `node --test tests/page/` works on its own after scripts/build-web.
 
 import assert from "node:assert/strict";
+import { execFileSync } from "node:child_process";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import path from "node:path";
@@ -35,6 +36,11 @@ export const CHROMIUM_ARGS = [
   "--no-first-run",
   "--disable-quic",
 ];
+
+/** Launch and action timeouts (ms): hang detectors, generous enough for a busy machine. */
+const LOADED_MACHINE_TIMEOUT_MS = 120_000;
+/** How long closing a browser may take before its processes are killed (ms). */
+const CLOSE_TIMEOUT_MS = 60_000;
 
 let serverPromise = null;
 
@@ -72,8 +78,14 @@ export async function launch(options = {}) {
       args: CHROMIUM_ARGS,
       headless: true,
       viewport: { width: 1280, height: 800 },
+      // Starting Chromium on a machine whose cores are all busy can take well over the 30 s
+      // default; that is slowness, not a failure.
+      timeout: LOADED_MACHINE_TIMEOUT_MS,
       ...options,
     });
+    // The same for every action's wait (a click waits for its button to be enabled, say):
+    // a hang detector, sized for a fully loaded machine.
+    context.setDefaultTimeout(LOADED_MACHINE_TIMEOUT_MS);
   } catch (err) {
     rmSync(userDataDir, { recursive: true, force: true });
     throw err;
@@ -90,7 +102,21 @@ export async function launch(options = {}) {
   const close = context.close.bind(context);
   context.close = async (...args) => {
     try {
-      await close(...args);
+      // Closing waits for Chromium to exit, which a stuck renderer can keep from happening;
+      // a test's cleanup must not hang the suite, so after the bound the processes of this
+      // profile (and only those: the profile path is in their command line) are killed.
+      let timer;
+      const bound = new Promise((resolve) => (timer = setTimeout(() => resolve("timeout"), CLOSE_TIMEOUT_MS)));
+      const how = await Promise.race([close(...args).then(() => "closed"), bound]);
+      clearTimeout(timer);
+      if (how === "timeout") {
+        console.error(`browser.mjs: Chromium did not close within ${CLOSE_TIMEOUT_MS / 1000} s; killing the processes of ${userDataDir}`);
+        try {
+          execFileSync("pkill", ["-KILL", "-f", userDataDir]);
+        } catch {
+          // none left
+        }
+      }
     } finally {
       removeProfile();
     }

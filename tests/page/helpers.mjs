@@ -10,8 +10,18 @@ import { REPO_ROOT } from "./browser.mjs";
 const run = promisify(execFile);
 
 /** Waits for the page's core, form and worker pool. */
-export async function pageReady(page) {
-  await page.evaluate(() => window.trackride.ready);
+export async function pageReady(page, { timeout = 300_000 } = {}) {
+  // page.evaluate has no timeout of its own: bound it, so a start-up that never ends fails
+  // here, by name, instead of at the whole file's timeout.
+  let timer;
+  const hang = new Promise((_, reject) => {
+    timer = setTimeout(() => reject(new Error(`pageReady: window.trackride.ready did not resolve within ${timeout / 1000} s`)), timeout);
+  });
+  try {
+    await Promise.race([page.evaluate(() => window.trackride.ready), hang]);
+  } finally {
+    clearTimeout(timer);
+  }
 }
 
 /**

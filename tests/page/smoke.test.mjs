@@ -72,7 +72,7 @@ test("the site works from a sub-path", async (t) => {
   const page = context.pages()[0] ?? (await context.newPage());
   const errors = collectErrors(page);
   await page.goto(url);
-  await page.evaluate(() => window.trackride.ready);
+  await pageReady(page);
   // The workers and their wasm load from the same sub-path: a quick simulate proves it.
   await page.click("#quick-run");
   await until(page, () => /ms in a worker/.test(document.getElementById("quick-status").textContent));
