@@ -89,6 +89,23 @@ pub fn default_setup() -> Result<JsValue, JsValue> {
     to_js(&Setup::default())
 }
 
+/// The trade-off front's default settings and its range of points (`{settings, min_points,
+/// max_points}`), so the page's controls start from the core's values, not a copy of them.
+#[wasm_bindgen]
+pub fn front_defaults() -> Result<JsValue, JsValue> {
+    #[derive(Serialize)]
+    struct FrontDefaults {
+        settings: crate::front::FrontSettings,
+        min_points: usize,
+        max_points: usize,
+    }
+    to_js(&FrontDefaults {
+        settings: crate::front::FrontSettings::default(),
+        min_points: crate::front::MIN_POINTS,
+        max_points: crate::front::MAX_POINTS,
+    })
+}
+
 /// `null` when the setup is valid, else `{kind: "input", field, message}`.
 #[wasm_bindgen]
 pub fn validate_setup(setup: JsValue) -> JsValue {

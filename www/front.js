@@ -21,10 +21,6 @@ import { downloadBlob, h, replaceChildren } from "./dom.js";
 import { BudgetExceeded, describe, InputProblem } from "./errors.js";
 import { fmt, fmtCount, fmtDuration, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS } from "./format.js";
 
-/** The core's FrontSettings defaults and range (src/front.rs). */
-export const FRONT_DEFAULTS = { x_pi: 1, y_pi: 5, points: 30, sweep_iterations: 60, sweep_stall_iterations: 20 };
-const MIN_POINTS = 20;
-const MAX_POINTS = 50;
 /** How close (px) the pointer must come to a point of the front to hover or pick it. */
 const PICK_PX = 24;
 const FRONT_COLOR = "#0f766e";
@@ -64,6 +60,9 @@ class FrontRun extends DriverRun {
 
 export class FrontPanel {
   #core;
+  #defaults;
+  #minPoints;
+  #maxPoints;
   #pool;
   #driver;
   #getSetup;
@@ -93,6 +92,11 @@ export class FrontPanel {
    */
   constructor(root, { core, module, pool, getSetup, setSetup, getReport, quick, canRun, onBusy, stateChanged }) {
     this.#core = core;
+    // The core's FrontSettings defaults and range of points (src/front.rs), read once.
+    const d = core.front_defaults();
+    this.#defaults = d.settings;
+    this.#minPoints = d.min_points;
+    this.#maxPoints = d.max_points;
     this.#pool = pool;
     this.#driver = new DriverClient({ module });
     this.#getSetup = getSetup;
@@ -111,7 +115,7 @@ export class FrontPanel {
     const el = this.#el;
     el.x = indexSelect("front-x");
     el.y = indexSelect("front-y");
-    el.points = h("input", { id: "front-points", type: "number", min: String(MIN_POINTS), max: String(MAX_POINTS), step: "1", inputmode: "numeric", oninput: () => this.#settingsChanged(), onchange: () => this.#settingsChanged() });
+    el.points = h("input", { id: "front-points", type: "number", min: String(this.#minPoints), max: String(this.#maxPoints), step: "1", inputmode: "numeric", oninput: () => this.#settingsChanged(), onchange: () => this.#settingsChanged() });
     el.problem = h("p", { class: "field-error", id: "front-problem", role: "alert", hidden: true });
     el.run = h("button", { type: "button", id: "front-run", class: "primary", onclick: () => this.compute() }, "Compute front");
     el.cancel = h("button", { type: "button", id: "front-cancel", disabled: true, onclick: () => this.cancel() }, "Cancel");
@@ -136,7 +140,7 @@ export class FrontPanel {
         { class: "front-controls quick-controls" },
         h("div", { class: "field" }, h("label", { for: "front-x" }, "x axis"), el.x),
         h("div", { class: "field" }, h("label", { for: "front-y" }, "y axis"), el.y),
-        h("div", { class: "field" }, h("label", { for: "front-points" }, `Points (${MIN_POINTS}–${MAX_POINTS})`), el.points),
+        h("div", { class: "field" }, h("label", { for: "front-points" }, `Points (${this.#minPoints}–${this.#maxPoints})`), el.points),
         el.run,
         el.cancel,
       ),
@@ -196,7 +200,7 @@ export class FrontPanel {
 
   /** The set-up changed (a link, a project file, the form): show its front settings. */
   syncFromSetup(setup) {
-    const f = { ...FRONT_DEFAULTS, ...(setup.front ?? {}) };
+    const f = { ...this.#defaults, ...(setup.front ?? {}) };
     this.#el.x.value = String(f.x_pi);
     this.#el.y.value = String(f.y_pi);
     this.#el.points.value = String(f.points);
@@ -205,7 +209,7 @@ export class FrontPanel {
 
   /** The front settings of the controls, over the set-up's own (which keeps its sweep caps). */
   #settings() {
-    const base = { ...FRONT_DEFAULTS, ...(this.#getSetup().front ?? {}) };
+    const base = { ...this.#defaults, ...(this.#getSetup().front ?? {}) };
     const points = Number(this.#el.points.value);
     return { ...base, x_pi: Number(this.#el.x.value), y_pi: Number(this.#el.y.value), points: Number.isInteger(points) ? points : NaN };
   }
@@ -214,7 +218,7 @@ export class FrontPanel {
   #checkSettings() {
     const f = this.#settings();
     let problem = null;
-    if (!Number.isInteger(f.points) || f.points < MIN_POINTS || f.points > MAX_POINTS) problem = `Points: a whole number from ${MIN_POINTS} to ${MAX_POINTS}.`;
+    if (!Number.isInteger(f.points) || f.points < this.#minPoints || f.points > this.#maxPoints) problem = `Points: a whole number from ${this.#minPoints} to ${this.#maxPoints}.`;
     else {
       const e = this.#core.validate_setup({ ...this.#getSetup(), front: f });
       if (e && String(e.field).startsWith("front.")) problem = `${e.field === "front.y_pi" ? "y axis" : e.field}: ${e.message}`;
