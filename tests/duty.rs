@@ -5,7 +5,7 @@
 #![allow(clippy::needless_range_loop)]
 
 #[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 use trackride::duty::{
     parse_duty_json, Aggregate, Condition, DutyCycle, DutyEvaluator, DutyRoad, DEFAULT_AGGREGATE,

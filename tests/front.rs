@@ -3,7 +3,7 @@
 //! front against long single-index searches. Runs in both suites (threads natively only).
 
 #[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 use trackride::front::{
     dominates, hypervolume, non_dominated, run_serial, FrontDriver, FrontReport, FrontSettings,

@@ -5,7 +5,7 @@
 //! to keep CI deterministic, not to hide a lucky run.
 
 #[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 #[macro_use]
 mod common;

@@ -3,7 +3,7 @@
 //! table, a second implementation, a closed form or a second method.
 
 #[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;

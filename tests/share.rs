@@ -7,7 +7,7 @@
 //! versions, oversize input, truncation, tampering and markup payloads.
 
 #[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 use base64::engine::general_purpose::URL_SAFE_NO_PAD;
 use base64::Engine;

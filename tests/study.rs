@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop)]
 
 #[cfg(target_arch = "wasm32")]
-wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_browser);
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 use trackride::objective::{fused, normalise, Design, Mode, Weights, PAPER_EXPERTS};
 use trackride::pso::SearchMethod;
