@@ -121,7 +121,7 @@ if (native) {
   const bin = path.join(ROOT, "target/release/trackride");
   if (!existsSync(bin)) execFileSync("cargo", ["build", "--release", "--quiet"], { cwd: ROOT, stdio: "inherit" });
   const quick = execFileSync(bin, ["bench", "--quick"], { cwd: ROOT, encoding: "utf8" });
-  const m = quick.match(/steady-state evaluate: (\d+) evaluations/);
+  const m = quick.match(/steady-state evaluate[^:]*: (\d+) evaluations/);
   nativeRates = m ? { evaluate_per_s: Number(m[1]) } : null;
   if (nativeRates && wasmRates) {
     const ratio = wasmRates.evaluate_per_s / nativeRates.evaluate_per_s;

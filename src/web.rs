@@ -413,11 +413,12 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
         }
         n as f64 * 1000.0 / (js_sys::Date::now() - t)
     };
+    // What a search calls (the objective only), as `trackride bench` measures it natively.
     let fast = rate(1, &|| {
-        let _ = ev.evaluate(&a);
+        let _ = ev.evaluate_objective(&a);
     });
     let batch = rate(generation.len(), &|| {
-        let _ = ev.evaluate_batch(&generation);
+        let _ = ev.evaluate_objective_batch(&generation);
     });
     let reference = rate(1, &|| {
         let _ = ev.plan().evaluate_reference(&setup.vehicle, &a, None);

@@ -53,6 +53,48 @@ fn assert_agree(ev: &Evaluator, a: &Allocation, limit: Option<f64>) {
     // A batch gives each allocation the bits a single call gives it.
     let batch = ev.evaluate_batch(std::slice::from_ref(a));
     assert_eq!(batch[0].as_ref().unwrap(), &ev.evaluate(a).unwrap());
+    assert_objective_agrees(ev, a, limit);
+}
+
+/// The objective-only evaluation a search calls gives the full evaluation's indexes, ride
+/// metrics and violation bit for bit, with and without the front-wheel rule and the travel
+/// limit; each wheel's entry is its exact maximum or a bound at least that maximum, and a
+/// bound only where it proves the wheel adds nothing to the violation.
+fn assert_objective_agrees(ev: &Evaluator, a: &Allocation, limit: Option<f64>) {
+    for front_wheel_rule in [true, false] {
+        let c = Constraints {
+            front_wheel_rule,
+            travel_limit_m: limit,
+            ..ev.constraints.clone()
+        };
+        let ev = Evaluator::new(&ev.vehicle, &ev.conditions, &c).unwrap();
+        let full = ev.evaluate(a).unwrap();
+        let objective = ev.evaluate_objective(a).unwrap();
+        let batch = ev.evaluate_objective_batch(std::slice::from_ref(a));
+        assert_eq!(batch[0].as_ref().unwrap(), &objective);
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&objective.pi), bits(&full.pi));
+        assert_eq!(objective.violation.to_bits(), full.violation.to_bits());
+        assert_eq!(objective.ride, full.ride);
+        let v = &ev.vehicle;
+        for (i, (&o, &f)) in objective.max_disp.iter().zip(&full.max_disp).enumerate() {
+            if o.to_bits() == f.to_bits() {
+                assert_eq!(objective.limit_hits[i], full.limit_hits[i]);
+                continue;
+            }
+            assert!(o >= f, "wheel {}: bound {o} below its maximum {f}", i + 1);
+            assert!(i != 0, "wheel 1's maximum is an index");
+            assert_eq!(objective.limit_hits[i], 0);
+            if front_wheel_rule {
+                let front = v.front_wheel(v.wheels[i].side());
+                assert_ne!(i, front);
+                assert!(o <= full.max_disp[front], "wheel {}", i + 1);
+            }
+            if let Some(t) = limit {
+                assert!(o <= t, "wheel {}", i + 1);
+            }
+        }
+    }
 }
 
 /// Table 4's box in a mode: every corner of a two-group subspace (ks and cs at their

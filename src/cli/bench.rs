@@ -66,21 +66,30 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
     let reference = rate(1.0, 1, &mut || {
         let _ = ev.plan().evaluate_reference(&v, &a, None);
     });
+    // The searches rate the objective only (a wheel's maximum is settled only where it can
+    // change the violation); reports rate every wheel's maximum. Both are printed; the
+    // targets are on what the searches call.
     let steady = rate(2.0, 1, &mut || {
+        let _ = ev.evaluate_objective(&a);
+    });
+    let full = rate(1.0, 1, &mut || {
         let _ = ev.evaluate(&a);
     });
     println!(
-        "steady-state evaluate: {steady:.0} evaluations/s (one core; target ≥ 10000: {}); {:.2}× the reference per-harmonic sum ({reference:.0}/s)",
+        "steady-state evaluate (objective, as a search calls it): {steady:.0} evaluations/s (one core; target ≥ 10000: {}); {:.2}× the reference per-harmonic sum ({reference:.0}/s); every wheel's maximum: {full:.0}/s",
         verdict(steady >= 10_000.0),
         steady / reference
     );
     let setup = Setup::default();
     let generation = crate::response::steady::bench_generation(&setup);
     let batch = rate(2.0, generation.len(), &mut || {
+        let _ = ev.evaluate_objective_batch(&generation);
+    });
+    let batch_full = rate(1.0, generation.len(), &mut || {
         let _ = ev.evaluate_batch(&generation);
     });
     println!(
-        "generation of {} rated at once: {batch:.0} evaluations/s/core (target ≥ 12000: {}); {:.2}× the reference",
+        "generation of {} rated at once (objective): {batch:.0} evaluations/s/core (target ≥ 12000: {}); {:.2}× the reference; every wheel's maximum: {batch_full:.0}/s/core",
         generation.len(),
         verdict(batch >= 12_000.0),
         batch / reference

@@ -460,6 +460,42 @@ impl Evaluator {
             .collect()
     }
 
+    /// [`Evaluator::evaluate`] as a search needs it: see [`Evaluator::evaluate_objective_batch`].
+    pub fn evaluate_objective(&self, alloc: &Allocation) -> Result<Indexes, InputError> {
+        let loads = self.steady_loads(alloc)?;
+        let s = self.plan.evaluate_objective(
+            alloc,
+            self.constraints.front_wheel_rule,
+            self.constraints.travel_limit_m,
+        );
+        Ok(self.indexes(&s, &loads))
+    }
+
+    /// What a search rates a generation with: [`Evaluator::evaluate_batch`]'s indexes PI1..PI5,
+    /// ride metrics and violation, bit for bit, without the exact maximum of a wheel that
+    /// cannot change the violation (see [`steady::SteadyPlan::evaluate_objective_in`]):
+    /// `max_disp` then holds a proven upper bound on that wheel's travel, not the travel. A
+    /// report rates its allocations again with [`Evaluator::evaluate`].
+    pub fn evaluate_objective_batch(
+        &self,
+        allocs: &[Allocation],
+    ) -> Vec<Result<Indexes, InputError>> {
+        let mut ws = steady::Workspace::default();
+        allocs
+            .iter()
+            .map(|alloc| {
+                let loads = self.steady_loads(alloc)?;
+                let s = self.plan.evaluate_objective_in(
+                    &mut ws,
+                    alloc,
+                    self.constraints.front_wheel_rule,
+                    self.constraints.travel_limit_m,
+                );
+                Ok(self.indexes(&s, &loads))
+            })
+            .collect()
+    }
+
     /// Time-domain run with histories decimated by `keep_every` (0 keeps none).
     pub fn simulate(
         &self,

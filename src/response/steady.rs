@@ -12,7 +12,7 @@ use super::{Conditions, Excursions, Summary, Window};
 use crate::error::InputError;
 use crate::fft::{Synthesis, LANES};
 use crate::road::{Road, RoadSetup};
-use crate::vehicle::{Allocation, Vehicle};
+use crate::vehicle::{Allocation, Side, Vehicle};
 use num_complex::Complex64;
 use std::f64::consts::PI;
 
@@ -71,6 +71,16 @@ pub struct SteadyPlan {
     df_hz: f64,
     /// What each harmonic's solve needs that the allocation does not change.
     fixed: FixedTerms,
+    /// Side of each wheel (0 left, 1 right) and the front wheel of each side, for the
+    /// objective-only evaluation.
+    side: Vec<usize>,
+    front: [usize; 2],
+    /// Lane slot of each wheel in the full evaluation (its own index) and in the
+    /// objective-only one (wheel 1 and the front wheels first, so their group is settled
+    /// before any other is looked at), and the wheel in each objective slot.
+    full_slot: Vec<usize>,
+    objective_slot: Vec<usize>,
+    objective_wheel: Vec<usize>,
 }
 
 /// The allocation-independent part of every harmonic's solve, worked out once per plan.
@@ -217,6 +227,22 @@ impl SteadyPlan {
                 fixed.blocks.push(b);
             }
         }
+        let front = [Side::Left, Side::Right].map(|s| vehicle.front_wheel(s));
+        // Wheel 1 and the front wheels, then the others from the front backwards: the wheels
+        // nearest the front come closest to its travel, so they share the first group.
+        let mut objective_wheel: Vec<usize> = vec![0];
+        for f in front {
+            if !objective_wheel.contains(&f) {
+                objective_wheel.push(f);
+            }
+        }
+        let mut rest: Vec<usize> = (0..nw).filter(|i| !objective_wheel.contains(i)).collect();
+        rest.sort_by(|&a, &b| vehicle.wheels[b].lz_m.total_cmp(&vehicle.wheels[a].lz_m));
+        objective_wheel.extend(rest);
+        let mut objective_slot = vec![0; nw];
+        for (slot, &i) in objective_wheel.iter().enumerate() {
+            objective_slot[i] = slot;
+        }
         SteadyPlan {
             fixed,
             window,
@@ -230,6 +256,15 @@ impl SteadyPlan {
             edge_phasors,
             fft: Synthesis::new(samples),
             df_hz: v * road.dn_cycles_per_m,
+            side: vehicle
+                .wheels
+                .iter()
+                .map(|w| usize::from(w.side() == Side::Right))
+                .collect(),
+            front,
+            full_slot: (0..nw).collect(),
+            objective_slot,
+            objective_wheel,
         }
     }
 
@@ -512,7 +547,10 @@ impl SteadyPlan {
             best = best.max(v.abs());
             let step = -d1 / d2;
             if v * d2 < 0.0 && step.abs() <= h && (t_start..=t_end).contains(&(t + step)) {
-                best = best.max((v + 0.5 * d1 * step).abs());
+                // The quadratic's peak, held to the proven ceiling: an extrapolation over up
+                // to a grid step could otherwise overshoot the true maximum, and then no
+                // bound (see `objective_bound`) would hold the result.
+                best = best.max((v + 0.5 * d1 * step).abs().min(ceiling));
             }
         }
         (best, count)
@@ -612,6 +650,37 @@ pub struct Workspace {
     window: Vec<f64>,
     /// Window rows where some lane stands above its floor.
     tall: Vec<u32>,
+    /// The objective-only evaluation's periodic signals of the groups after the first.
+    rest: Vec<f64>,
+}
+
+impl Workspace {
+    /// Sizes the lane groups' harmonic rows for `wheels` signals of `harmonics` rows. The
+    /// solve writes every wheel's entries, so only the lanes past the last wheel are zeroed
+    /// (their transforms are never read, but stay finite), not the whole buffer each call.
+    fn prepare_coef(&mut self, groups: usize, wheels: usize, harmonics: usize) {
+        self.coef.resize(groups * harmonics * ROW, 0.0);
+        let used = wheels - (groups - 1) * LANES;
+        if used < LANES {
+            let last = &mut self.coef[(groups - 1) * harmonics * ROW..];
+            for row in last.chunks_exact_mut(ROW) {
+                row[used..LANES].fill(0.0);
+                row[LANES + used..].fill(0.0);
+            }
+        }
+    }
+}
+
+/// Runs `f` in this thread's workspace, so repeated calls neither allocate nor zero their
+/// buffers (a fresh one if a call is already using it).
+fn with_scratch<T>(f: impl FnOnce(&mut Workspace) -> T) -> T {
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
+    }
+    SCRATCH.with(|ws| match ws.try_borrow_mut() {
+        Ok(mut ws) => f(&mut ws),
+        Err(_) => f(&mut Workspace::default()),
+    })
 }
 
 /// RMS sums and wheel-1 outputs of the solve.
@@ -640,17 +709,17 @@ impl SteadyPlan {
     /// by [`Synthesis::run_lanes`] (which also skips the butterflies of the zero inputs);
     /// the window is scanned for every lane of a group at once, without storing it.
     pub fn evaluate(&self, alloc: &Allocation, travel_limit_m: Option<f64>) -> Summary {
-        thread_local! {
-            // One per thread, so repeated calls neither allocate nor zero their buffers.
-            static SCRATCH: std::cell::RefCell<Workspace> = std::cell::RefCell::default();
-        }
-        SCRATCH.with(|ws| match ws.try_borrow_mut() {
-            Ok(mut ws) => self.evaluate_in(&mut ws, alloc, travel_limit_m).0,
-            Err(_) => {
-                self.evaluate_in(&mut Workspace::default(), alloc, travel_limit_m)
-                    .0
-            }
-        })
+        with_scratch(|ws| self.evaluate_in(ws, alloc, travel_limit_m).0)
+    }
+
+    /// [`SteadyPlan::evaluate_objective_in`] in this thread's scratch space.
+    pub fn evaluate_objective(
+        &self,
+        alloc: &Allocation,
+        front_wheel_rule: bool,
+        travel_limit_m: Option<f64>,
+    ) -> Summary {
+        with_scratch(|ws| self.evaluate_objective_in(ws, alloc, front_wheel_rule, travel_limit_m))
     }
 
     /// [`SteadyPlan::evaluate`] in a workspace kept by the caller (a batch reuses it), also
@@ -664,9 +733,8 @@ impl SteadyPlan {
         let nw = self.wheels;
         let nh = self.harmonics();
         let groups = nw.div_ceil(LANES);
-        ws.coef.clear();
-        ws.coef.resize(groups * nh * ROW, 0.0);
-        let sums = self.solve_fast(alloc, ws);
+        ws.prepare_coef(groups, nw, nh);
+        let sums = self.solve_fast(alloc, &self.full_slot, ws);
         let mut disp_max_m = Vec::with_capacity(nw);
         let mut limit_hits = Vec::with_capacity(nw);
         let mut work = Vec::with_capacity(nw);
@@ -677,16 +745,10 @@ impl SteadyPlan {
             let lanes = LANES.min(nw - g * LANES);
             let scan = self.scan_group(&ws.periodic, &mut ws.window, &mut ws.tall, travel_limit_m);
             for (l, sc) in scan.into_iter().take(lanes).enumerate() {
-                let y: Vec<Complex64> = (0..nh)
-                    .map(|k| Complex64::new(coef[k * ROW + l], coef[k * ROW + LANES + l]))
-                    .collect();
-                let best = sc
-                    .grid_max
-                    .max(self.edge_value(0, &y).abs())
-                    .max(self.edge_value(1, &y).abs());
-                let (max, count) = self.settle(sc.peaks, &y, best, self.ceiling(sc.max_abs2));
+                let hits = sc.hits;
+                let (max, count) = self.settle_lane(coef, l, sc);
                 disp_max_m.push(max);
-                limit_hits.push(sc.hits);
+                limit_hits.push(hits);
                 work.push(count);
             }
         }
@@ -707,6 +769,146 @@ impl SteadyPlan {
         )
     }
 
+    /// Lane `l`'s maximum from its window scan: the exact end values join the grid's best,
+    /// then [`SteadyPlan::settle`]. `coef` is the lane group's harmonic rows. Returns the
+    /// maximum and the count of exact refinements.
+    fn settle_lane(&self, coef: &[f64], l: usize, sc: Scan) -> (f64, usize) {
+        let y: Vec<Complex64> = (0..self.harmonics())
+            .map(|k| Complex64::new(coef[k * ROW + l], coef[k * ROW + LANES + l]))
+            .collect();
+        let best = sc
+            .grid_max
+            .max(self.edge_value(0, &y).abs())
+            .max(self.edge_value(1, &y).abs());
+        self.settle(sc.peaks, &y, best, self.ceiling(sc.max_abs2))
+    }
+
+    /// An upper bound on the maximum [`SteadyPlan::evaluate_in`] computes for a signal whose
+    /// largest `|S|²` on the periodic grid is `max_abs2`. [`SteadyPlan::ceiling`] bounds the
+    /// true `|y|`; the computed maximum is a grid sample, an end value, an exact sum or a
+    /// quadratic peak held to the ceiling, each within rounding of a true value or of the
+    /// ceiling. That rounding is below 1e-12 relative (a few hundred terms of at most
+    /// `√N` times the signal's amplitude, in ε = 2.2e-16 steps); 1e-9 covers it a
+    /// thousandfold.
+    fn objective_bound(&self, max_abs2: f64) -> f64 {
+        self.ceiling(max_abs2) * (1.0 + 1e-9)
+    }
+
+    /// What a search calls: the RMS values and wheel 1's maximum of
+    /// [`SteadyPlan::evaluate_in`], bit for bit, and the same violation of the front-wheel rule
+    /// (when `front_wheel_rule`) and of the travel limit. Only wheel 1's maximum is an index;
+    /// the others only count through `max(0, d_i − d_front)` and `max(0, d_i − limit)`. So a
+    /// wheel whose proven bound ([`SteadyPlan::objective_bound`], from its periodic signal
+    /// alone) is at most its side's front wheel's exact maximum, and at most the limit, adds
+    /// exactly 0 there whatever its maximum: its window is never scanned, and `disp_max_m`
+    /// holds that bound instead of the maximum (its `limit_hits` is 0, as the bound proves).
+    /// Reports and anything that shows per-wheel maxima use [`SteadyPlan::evaluate_in`].
+    ///
+    /// Wheel 1 and the front wheels share the first lane group and are settled first; the
+    /// other groups are synthesised, bounded, and only the wheels that need it are packed
+    /// into groups for the window scan (a lane's scan does not depend on its neighbours).
+    pub fn evaluate_objective_in(
+        &self,
+        ws: &mut Workspace,
+        alloc: &Allocation,
+        front_wheel_rule: bool,
+        travel_limit_m: Option<f64>,
+    ) -> Summary {
+        let nw = self.wheels;
+        let nh = self.harmonics();
+        let m = self.samples;
+        let groups = nw.div_ceil(LANES);
+        let group_len = nh * ROW;
+        ws.prepare_coef(groups, nw, nh);
+        let sums = self.solve_fast(alloc, &self.objective_slot, ws);
+        let mut disp_max_m = vec![0.0; nw];
+        let mut limit_hits = vec![0; nw];
+        let must = |i: usize| i == 0 || (front_wheel_rule && self.front[self.side[i]] == i);
+        // Whether wheel `i`, bounded by `bound`, adds 0 to the violation: its front wheel is
+        // settled by then (the front wheels are in the first group, settled before the rest).
+        let settled = |i: usize, bound: f64, disp: &[f64]| {
+            (!front_wheel_rule || bound <= disp[self.front[self.side[i]]])
+                && travel_limit_m.is_none_or(|t| bound <= t)
+        };
+        ws.periodic.resize(m * ROW, 0.0);
+        self.fft
+            .run_lanes(&ws.coef[..group_len], nh, &mut ws.periodic);
+        let scan = self.scan_group(&ws.periodic, &mut ws.window, &mut ws.tall, travel_limit_m);
+        let mut first: [Option<Scan>; LANES] = scan.map(Some);
+        for musts in [true, false] {
+            for (l, sc) in first.iter_mut().enumerate().take(LANES.min(nw)) {
+                let i = self.objective_wheel[l];
+                if must(i) != musts {
+                    continue;
+                }
+                let Some(sc) = sc.take() else { continue };
+                if !musts {
+                    let bound = self.objective_bound(sc.max_abs2);
+                    if settled(i, bound, &disp_max_m) {
+                        disp_max_m[i] = bound;
+                        continue;
+                    }
+                }
+                limit_hits[i] = sc.hits;
+                disp_max_m[i] = self.settle_lane(&ws.coef[..group_len], l, sc).0;
+            }
+        }
+        // The other groups: synthesise, bound, and keep the lanes the bound does not settle.
+        ws.rest.resize(groups.saturating_sub(1) * m * ROW, 0.0);
+        let mut open: Vec<usize> = Vec::new();
+        for g in 1..groups {
+            let periodic = &mut ws.rest[(g - 1) * m * ROW..g * m * ROW];
+            self.fft
+                .run_lanes(&ws.coef[g * group_len..(g + 1) * group_len], nh, periodic);
+            let max_abs2 = periodic_max_abs2(periodic);
+            for (l, &a2) in max_abs2.iter().enumerate() {
+                let slot = g * LANES + l;
+                if slot >= nw {
+                    break;
+                }
+                let i = self.objective_wheel[slot];
+                let bound = self.objective_bound(a2);
+                if settled(i, bound, &disp_max_m) {
+                    disp_max_m[i] = bound;
+                } else {
+                    open.push(slot);
+                }
+            }
+        }
+        for pack in open.chunks(LANES) {
+            for (row, out) in ws.periodic.chunks_exact_mut(ROW).enumerate() {
+                out.fill(0.0);
+                for (p, &slot) in pack.iter().enumerate() {
+                    let (g, l) = (slot / LANES, slot % LANES);
+                    let at = (g - 1) * m * ROW + row * ROW;
+                    out[p] = ws.rest[at + l];
+                    out[LANES + p] = ws.rest[at + LANES + l];
+                }
+            }
+            let scan = self.scan_group(&ws.periodic, &mut ws.window, &mut ws.tall, travel_limit_m);
+            for (&slot, sc) in pack.iter().zip(scan) {
+                let (g, l) = (slot / LANES, slot % LANES);
+                let i = self.objective_wheel[slot];
+                limit_hits[i] = sc.hits;
+                disp_max_m[i] = self
+                    .settle_lane(&ws.coef[g * group_len..(g + 1) * group_len], l, sc)
+                    .0;
+            }
+        }
+        let rms = |x: f64| libm::sqrt(x / 2.0);
+        Summary {
+            acc1_rms_m_per_s2: rms(sums.acc1),
+            aw1_m_per_s2: rms(sums.aw1),
+            absorbed_power1_w: sums.power1 / 2.0,
+            disp_max_m,
+            relvel1_rms_m_per_s: rms(sums.relvel1),
+            pitch_acc_rms_rad_per_s2: rms(sums.pitch_acc),
+            fd1_rms_n: rms(sums.fd1),
+            cg_acc_rms_m_per_s2: rms(sums.cg_acc),
+            limit_hits,
+        }
+    }
+
     /// The exact signal at the window's start (`end` 0) or end (`end` 1).
     fn edge_value(&self, end: usize, coef: &[Complex64]) -> f64 {
         self.edge_phasors[end]
@@ -720,15 +922,15 @@ impl SteadyPlan {
     /// Every harmonic's solve by the Schur complement, [`LANES`] harmonics at a time (one
     /// per lane, every lane through the same operations), writing the wheel displacements
     /// into the workspace's lane groups and returning the RMS sums, added in harmonic order.
-    fn solve_fast(&self, alloc: &Allocation, ws: &mut Workspace) -> Sums {
+    fn solve_fast(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { self.solve_fast_avx2(alloc, ws) };
+                return unsafe { self.solve_fast_avx2(alloc, slot, ws) };
             }
         }
-        self.solve_fast_body(alloc, ws)
+        self.solve_fast_body(alloc, slot, ws)
     }
 
     /// [`SteadyPlan::solve_fast`] compiled for AVX2: one register holds the four lanes, and
@@ -736,12 +938,12 @@ impl SteadyPlan {
     /// bits do not change.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn solve_fast_avx2(&self, alloc: &Allocation, ws: &mut Workspace) -> Sums {
-        self.solve_fast_body(alloc, ws)
+    fn solve_fast_avx2(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
+        self.solve_fast_body(alloc, slot, ws)
     }
 
     #[inline(always)]
-    fn solve_fast_body(&self, alloc: &Allocation, ws: &mut Workspace) -> Sums {
+    fn solve_fast_body(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
         const L: usize = LANES;
         let nw = self.wheels;
         let nh = self.harmonics();
@@ -806,7 +1008,7 @@ impl SteadyPlan {
                 let hi = lane(&|l| fx[3 * L + l] - (fx[l] * zi[l] + fx[L + l] * zr[l]));
                 let dr = lane(&|l| hr[l] * v[l] - hi[l] * v[L + l]);
                 let di = lane(&|l| hr[l] * v[L + l] + hi[l] * v[l]);
-                let at = ((i / L) * nh + kb * L) * ROW + i % L;
+                let at = ((slot[i] / L) * nh + kb * L) * ROW + slot[i] % L;
                 for l in 0..count {
                     ws.coef[at + l * ROW] = dr[l];
                     ws.coef[at + l * ROW + L] = di[l];
@@ -879,13 +1081,7 @@ impl SteadyPlan {
     ) -> [Scan; LANES] {
         let m = self.samples;
         let len = self.carrier.len();
-        let mut max_abs2 = [0.0f64; LANES];
-        for r in periodic.chunks_exact(ROW) {
-            for l in 0..LANES {
-                let a2 = r[l] * r[l] + r[LANES + l] * r[LANES + l];
-                max_abs2[l] = if a2 > max_abs2[l] { a2 } else { max_abs2[l] };
-            }
-        }
+        let max_abs2 = periodic_max_abs2_body(periodic);
         // The window is whole periods from grid index `first`: walk the periodic rows in
         // runs, without a wrap test per sample.
         // Every entry is written below; only growth zero-fills.
@@ -950,6 +1146,37 @@ impl SteadyPlan {
         }
         out
     }
+}
+
+/// Each lane's largest `|S|²` over a lane group's periodic rows.
+fn periodic_max_abs2(periodic: &[f64]) -> [f64; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { periodic_max_abs2_avx2(periodic) };
+        }
+    }
+    periodic_max_abs2_body(periodic)
+}
+
+/// [`periodic_max_abs2`] compiled for AVX2: the same operations per lane.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn periodic_max_abs2_avx2(periodic: &[f64]) -> [f64; LANES] {
+    periodic_max_abs2_body(periodic)
+}
+
+#[inline(always)]
+fn periodic_max_abs2_body(periodic: &[f64]) -> [f64; LANES] {
+    let mut max_abs2 = [0.0f64; LANES];
+    for r in periodic.chunks_exact(ROW) {
+        for l in 0..LANES {
+            let a2 = r[l] * r[l] + r[LANES + l] * r[LANES + l];
+            max_abs2[l] = if a2 > max_abs2[l] { a2 } else { max_abs2[l] };
+        }
+    }
+    max_abs2
 }
 
 /// Forms a lane group's window samples `y = Im(carrier · S)` into `window` (rows of

@@ -448,6 +448,9 @@ pub struct StudyDriver {
     e0_extra: Option<Vec<f64>>,
     extras: Vec<ExtraIndex>,
     baseline_ix: Indexes,
+    /// The study's evaluator (without a duty cycle): a search's jobs rate only the objective
+    /// (a wheel's `max_disp` may be a bound), so each optimum is rated again in full here.
+    evaluator: Option<Evaluator>,
     weights: [WeightVector; 2],
     repairs: Vec<Repair>,
     check_passed: Option<bool>,
@@ -475,14 +478,18 @@ impl StudyDriver {
             ..setup.clone()
         };
         let base_alloc = setup.design.baseline(&setup.vehicle);
+        let mut evaluator = None;
         let bi = match &setup.duty {
             Some(duty) => {
                 DutyEvaluator::new(&setup.vehicle, &setup.conditions, duty, &setup.constraints)?
                     .evaluate(&base_alloc)?
                     .overall
             }
-            None => Evaluator::new(&setup.vehicle, &setup.conditions, &setup.constraints)?
-                .with_ride_indexes(setup.uses_ride_metrics())
+            None => evaluator
+                .insert(
+                    Evaluator::new(&setup.vehicle, &setup.conditions, &setup.constraints)?
+                        .with_ride_indexes(setup.uses_ride_metrics()),
+                )
                 .evaluate(&base_alloc)?,
         };
         // A flat road (a custom spectrum of zero amplitude) moves nothing: every index but PI5
@@ -566,6 +573,7 @@ impl StudyDriver {
             e0_extra: None,
             extras,
             baseline_ix: bi,
+            evaluator,
             weights,
             repairs: Vec::new(),
             check_passed: None,
@@ -776,7 +784,10 @@ impl StudyDriver {
                                 duty: duty.clone(),
                                 allocations,
                             },
-                            None => Task::Indexes { allocations },
+                            None => Task::Indexes {
+                                allocations,
+                                objective_only: true,
+                            },
                         },
                     });
                     self.runs[r].branches[b].outstanding += 1;
@@ -875,6 +886,7 @@ impl StudyDriver {
                     conditions: c,
                     task: Task::Indexes {
                         allocations: sweep_allocs.clone(),
+                        objective_only: false,
                     },
                 });
             }
@@ -1295,6 +1307,11 @@ impl StudyDriver {
             .setup
             .design
             .allocation(&self.setup.vehicle, &c.position);
+        let full = match &self.evaluator {
+            Some(ev) => Some(ev.evaluate(&a).ok()?),
+            None => None,
+        };
+        let ix = full.as_ref().unwrap_or(ix);
         let swarm = &run.best_branch()?.swarm;
         let history = run.history();
         Some(Optimum {

@@ -23,6 +23,11 @@ pub struct Job {
 pub enum Task {
     Indexes {
         allocations: Vec<Allocation>,
+        /// A search's job: only the objective and violation must be exact, so
+        /// [`Evaluator::evaluate_objective_batch`] rates it (a wheel's `max_disp` may then be
+        /// a bound). Left out when false.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        objective_only: bool,
     },
     Responses {
         allocation: Allocation,
@@ -124,11 +129,17 @@ impl JobRunner {
             .as_ref()
             .ok_or_else(|| InputError::new("job", "no evaluator"))?;
         match &job.task {
-            Task::Indexes { allocations } => Ok(JobOutput::Indexes {
-                indexes: ev
-                    .evaluate_batch(allocations)
-                    .into_iter()
-                    .collect::<Result<_, _>>()?,
+            Task::Indexes {
+                allocations,
+                objective_only,
+            } => Ok(JobOutput::Indexes {
+                indexes: if *objective_only {
+                    ev.evaluate_objective_batch(allocations)
+                } else {
+                    ev.evaluate_batch(allocations)
+                }
+                .into_iter()
+                .collect::<Result<_, _>>()?,
             }),
             Task::DutyIndexes { .. } => Err(InputError::new("job", "duty job on the wrong path")),
             Task::Responses {
