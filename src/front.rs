@@ -208,7 +208,8 @@ impl Rater for ModelRater {
     fn rate(&self, position: &[f64]) -> Rating {
         let a = self.allocation(position);
         let ix = match self {
-            ModelRater::Single { evaluator, .. } => evaluator.evaluate(&a),
+            // A rating is PI1..PI5 and the violation only: the objective path gives their bits.
+            ModelRater::Single { evaluator, .. } => evaluator.evaluate_objective(&a),
             ModelRater::Duty { evaluator, .. } => evaluator.evaluate(&a).map(|d| d.overall),
         };
         match ix {
@@ -228,7 +229,7 @@ impl Rater for ModelRater {
                     .map(|x| design.allocation(&evaluator.vehicle, x))
                     .collect();
                 evaluator
-                    .evaluate_batch(&allocs)
+                    .evaluate_objective_batch(&allocs)
                     .into_iter()
                     .map(|ix| match ix {
                         Ok(ix) => Rating {
