@@ -787,9 +787,10 @@ impl SteadyPlan {
     /// largest `|S|²` on the periodic grid is `max_abs2`. [`SteadyPlan::ceiling`] bounds the
     /// true `|y|`; the computed maximum is a grid sample, an end value, an exact sum or a
     /// quadratic peak held to the ceiling, each within rounding of a true value or of the
-    /// ceiling. That rounding is below 1e-12 relative (a few hundred terms of at most
-    /// `√N` times the signal's amplitude, in ε = 2.2e-16 steps); 1e-9 covers it a
-    /// thousandfold.
+    /// ceiling. That rounding is at most about `N^{3/2} ε` of the signal's amplitude for `N`
+    /// harmonics (`Σ|Y_k| ≤ √N max|S|`, and each of an exact sum's `N` terms, phasor
+    /// recurrence included, is off by at most `N ε` of itself): under 6e-11 for the 4 096
+    /// harmonics validation allows, which 1e-9 covers.
     fn objective_bound(&self, max_abs2: f64) -> f64 {
         self.ceiling(max_abs2) * (1.0 + 1e-9)
     }
