@@ -89,6 +89,23 @@ pub fn default_setup() -> Result<JsValue, JsValue> {
     to_js(&Setup::default())
 }
 
+/// The trade-off front's default settings and its range of points (`{settings, min_points,
+/// max_points}`), so the page's controls start from the core's values, not a copy of them.
+#[wasm_bindgen]
+pub fn front_defaults() -> Result<JsValue, JsValue> {
+    #[derive(Serialize)]
+    struct FrontDefaults {
+        settings: crate::front::FrontSettings,
+        min_points: usize,
+        max_points: usize,
+    }
+    to_js(&FrontDefaults {
+        settings: crate::front::FrontSettings::default(),
+        min_points: crate::front::MIN_POINTS,
+        max_points: crate::front::MAX_POINTS,
+    })
+}
+
 /// `null` when the setup is valid, else `{kind: "input", field, message}`.
 #[wasm_bindgen]
 pub fn validate_setup(setup: JsValue) -> JsValue {
@@ -413,11 +430,12 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
         }
         n as f64 * 1000.0 / (js_sys::Date::now() - t)
     };
+    // What a search calls (the objective only), as `trackride bench` measures it natively.
     let fast = rate(1, &|| {
-        let _ = ev.evaluate(&a);
+        let _ = ev.evaluate_objective(&a);
     });
     let batch = rate(generation.len(), &|| {
-        let _ = ev.evaluate_batch(&generation);
+        let _ = ev.evaluate_objective_batch(&generation);
     });
     let reference = rate(1, &|| {
         let _ = ev.plan().evaluate_reference(&setup.vehicle, &a, None);
