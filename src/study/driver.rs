@@ -252,6 +252,16 @@ const REPAIR_RESERVE_FRACTION: f64 = 0.05;
 /// U, after the single-index optima). Measured with `bench --optima`, docs/MODEL.md §7.
 const FUSED_RATED_STARTS: usize = 3;
 
+/// Whether the fused searches start from rated designs too: the robust search in a design of
+/// more than 12 variables (free mode). There they start far from the compromise otherwise; in
+/// 12 variables (symmetric, uniform) they gained nothing measurable and moved some fused
+/// optima into another basin (`bench --optima`, docs/MODEL.md §7), so the study there stays
+/// as it was, bit for bit.
+fn rated_starts(setup: &Setup) -> bool {
+    setup.search.method == SearchMethod::Robust
+        && setup.design.bounds(&setup.vehicle).dimension() > crate::pso::AUTO_RESTARTS_MAX_VARIABLES
+}
+
 /// Most rated designs the study keeps for those starts (a default study rates about 40 000
 /// in its single-index searches; a duty cycle's or a long search's beyond this are not kept).
 const RATED_CAP: usize = 200_000;
@@ -1008,7 +1018,7 @@ impl StudyDriver {
         let mut pairs = Vec::with_capacity(results.len());
         // Each restart keeps at most its share of the cap, in its own order, so which designs
         // are kept does not depend on the order the restarts' jobs completed in.
-        let keep = self.phase == Phase::Singles && self.setup.search.method == SearchMethod::Robust;
+        let keep = self.phase == Phase::Singles && rated_starts(&self.setup);
         for (k, res) in results.into_iter().enumerate() {
             let (value, violation, ix) =
                 res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
@@ -1254,7 +1264,7 @@ impl StudyDriver {
             };
             // ... and from the designs the single-index searches already rated that are best
             // under this U (known only now that e0 is): free starts near the compromise.
-            if self.setup.search.method == SearchMethod::Robust {
+            if rated_starts(&self.setup) {
                 start.extend(self.best_rated(&goal, FUSED_RATED_STARTS));
             }
             self.start_run(r, goal, &start, round, allowance)?;
