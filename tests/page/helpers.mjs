@@ -90,7 +90,20 @@ export async function setBudget(page, { particles, iterations, sweep = false }) 
 export async function runStudy(page, timeout = 300_000) {
   const before = await page.evaluate(() => window.trackride.runsStarted());
   await page.click("#run-study");
-  await until(page, (n) => window.trackride.runsStarted() > n && ["done", "cancelled", "failed"].includes(window.trackride.runStatus()), before, { timeout });
+  try {
+    await until(page, (n) => window.trackride.runsStarted() > n && ["done", "cancelled", "failed"].includes(window.trackride.runStatus()), before, { timeout });
+  } catch (e) {
+    // Say where the run stood: did it start, which stage, what the pool did.
+    const state = await page
+      .evaluate(() => {
+        const t = window.trackride;
+        const p = t.progress();
+        return { runsStarted: t.runsStarted(), status: t.runStatus(), phase: p?.phase, evaluations: p?.evaluations, pool: t.poolStats(), workers: t.workerCount(), error: t.lastRunError() };
+      })
+      .catch((err) => ({ unreadable: String(err?.message ?? err) }));
+    e.message += ` — run state: ${JSON.stringify({ runsStartedBefore: before, ...state })}`;
+    throw e;
+  }
   return page.evaluate(() => window.trackride.runStatus());
 }
 
