@@ -696,6 +696,25 @@ struct Sums {
     cg_acc: f64,
 }
 
+impl Sums {
+    /// The summary from the harmonic sums (each RMS is √(Σ/2) of one-sided amplitudes) and
+    /// the wheel maxima: the one place the full and the objective-only paths build it.
+    fn summary(self, disp_max_m: Vec<f64>, limit_hits: Vec<usize>) -> Summary {
+        let rms = |x: f64| libm::sqrt(x / 2.0);
+        Summary {
+            acc1_rms_m_per_s2: rms(self.acc1),
+            aw1_m_per_s2: rms(self.aw1),
+            absorbed_power1_w: self.power1 / 2.0,
+            disp_max_m,
+            relvel1_rms_m_per_s: rms(self.relvel1),
+            pitch_acc_rms_rad_per_s2: rms(self.pitch_acc),
+            fd1_rms_n: rms(self.fd1),
+            cg_acc_rms_m_per_s2: rms(self.cg_acc),
+            limit_hits,
+        }
+    }
+}
+
 const ROW: usize = 2 * LANES;
 
 impl SteadyPlan {
@@ -752,21 +771,7 @@ impl SteadyPlan {
                 work.push(count);
             }
         }
-        let rms = |x: f64| libm::sqrt(x / 2.0);
-        (
-            Summary {
-                acc1_rms_m_per_s2: rms(sums.acc1),
-                aw1_m_per_s2: rms(sums.aw1),
-                absorbed_power1_w: sums.power1 / 2.0,
-                disp_max_m,
-                relvel1_rms_m_per_s: rms(sums.relvel1),
-                pitch_acc_rms_rad_per_s2: rms(sums.pitch_acc),
-                fd1_rms_n: rms(sums.fd1),
-                cg_acc_rms_m_per_s2: rms(sums.cg_acc),
-                limit_hits,
-            },
-            work,
-        )
+        (sums.summary(disp_max_m, limit_hits), work)
     }
 
     /// Lane `l`'s maximum from its window scan: the exact end values join the grid's best,
@@ -896,18 +901,7 @@ impl SteadyPlan {
                     .0;
             }
         }
-        let rms = |x: f64| libm::sqrt(x / 2.0);
-        Summary {
-            acc1_rms_m_per_s2: rms(sums.acc1),
-            aw1_m_per_s2: rms(sums.aw1),
-            absorbed_power1_w: sums.power1 / 2.0,
-            disp_max_m,
-            relvel1_rms_m_per_s: rms(sums.relvel1),
-            pitch_acc_rms_rad_per_s2: rms(sums.pitch_acc),
-            fd1_rms_n: rms(sums.fd1),
-            cg_acc_rms_m_per_s2: rms(sums.cg_acc),
-            limit_hits,
-        }
+        sums.summary(disp_max_m, limit_hits)
     }
 
     /// The exact signal at the window's start (`end` 0) or end (`end` 1).
