@@ -13,6 +13,19 @@ import { budgets } from "./budgets.js";
 import { BudgetExceeded, Cancelled, fromCore } from "./errors.js";
 
 /**
+ * Allocations per job for swarms of `particles` on `workers` workers: a generation goes out
+ * in about workers / 2 jobs. Every job costs two round trips (pool → this thread → the
+ * driver's worker and back), so fewer, larger jobs leave the workers less idle; and every
+ * stage has at least two swarms in flight at once (the study's searches and their restarts,
+ * the front's anchors and sweeps), so jobs from two swarms still fill every worker. Measured
+ * by scripts/bench-web on 2 workers (default study, idle 2-core machine): 9.7 s with four
+ * jobs per generation, 8.1 s with two, 6.5 s with one.
+ */
+export function jobSize(particles, workers) {
+  return Math.max(1, Math.ceil((2 * particles) / Math.max(1, workers)));
+}
+
+/**
  * `protocol` describes one driver:
  * - `noun`: "study" or "front", in step names ("cancelling the study");
  * - `calls`: the driver worker's message names `{start, cancel, snapshot, complete}`;

@@ -15,7 +15,7 @@
 import { allocationTable, drawAllocationBars } from "./allocation.js";
 import { budgets } from "./budgets.js";
 import { ALLOC_COLORS, Chart, axes, line, xSeries } from "./charts.js";
-import { DriverRun } from "./driver-run.js";
+import { DriverRun, jobSize } from "./driver-run.js";
 import { DriverClient } from "./driver.js";
 import { downloadBlob, h, replaceChildren } from "./dom.js";
 import { BudgetExceeded, describe, InputProblem } from "./errors.js";
@@ -38,8 +38,8 @@ class FrontRun extends DriverRun {
       driver,
       pool,
       setup,
-      // About two batches per worker and generation of each search, as the study chunks.
-      chunk: Math.max(1, Math.ceil(setup.pso.particles / (2 * pool.size))),
+      // As the study's jobs: a generation in about workers / 2 batches (driver-run.js says why).
+      chunk: jobSize(setup.pso.particles, pool.size),
       protocol: {
         noun: "front",
         calls: { start: "front_start", cancel: "front_cancel", snapshot: "front_snapshot", complete: "front_complete" },

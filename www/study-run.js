@@ -1,19 +1,17 @@
 // One study run: the core's study driver in its worker hands out jobs, the pool runs them
 // (driver-run.js carries the messages, keeps the budgets and the last report).
 import { jobBudgetMs, jobStep } from "./budgets.js";
-import { DriverRun } from "./driver-run.js";
+import { DriverRun, jobSize } from "./driver-run.js";
 
 /** See DriverRun for the callbacks, `finished` and the fields a caller reads. */
 export class StudyRun extends DriverRun {
   constructor({ driver, setup, pool }) {
-    // About two chunks per worker and generation: enough to keep every worker busy, few
-    // enough that per-job overhead stays small.
     // The driver divides a duty-cycle job's allocations by the number of conditions (each
     // costs one evaluation per condition); asking for that many times more keeps the jobs per
-    // generation at about two per worker, as here each job also costs a round trip through
-    // this thread and the driver's worker.
+    // generation as many as without a duty cycle, since each job also costs a round trip
+    // through this thread and the driver's worker.
     const conditions = setup.duty?.conditions.length ?? 1;
-    const chunk = Math.max(1, Math.ceil(setup.pso.particles / (2 * pool.size))) * conditions;
+    const chunk = jobSize(setup.pso.particles, pool.size) * conditions;
     super({
       driver,
       pool,
