@@ -48,27 +48,31 @@ export function allocationTable({ id, caption, vehicle, wheels, columns }) {
  * and wheel. `columns` is `[{label, color, alloc: {ks, cs}}]`.
  */
 export function drawAllocationBars(ksChart, csChart, columns) {
+  drawAllocationBar(ksChart, "ks", columns);
+  drawAllocationBar(csChart, "cs", columns);
+}
+
+const BAR_UNITS = { ks: ["kN/m", "ks (kN/m)"], cs: ["kN s/m", "cs (kN s/m)"] };
+
+/** One of the two bar charts: `key` "ks" or "cs" of every column's allocation, per wheel. */
+export function drawAllocationBar(chart, key, columns) {
   const n = columns[0].alloc.ks.length;
   const xs = Array.from({ length: n }, (_, i) => i + 1);
-  for (const [chart, key, unit, label] of [
-    [ksChart, "ks", "kN/m", "ks (kN/m)"],
-    [csChart, "cs", "kN s/m", "cs (kN s/m)"],
-  ]) {
-    const series = [xSeries("wheel")];
-    const data = [xs];
-    columns.forEach((c, k) => {
-      series.push(line(c.label, c.color, unit, { fill: `${c.color}cc`, width: 0, paths: groupedBars(k, columns.length), points: { show: false }, fillTo: 0 }));
-      data.push(c.alloc[key].map((v) => v / 1e3));
-    });
-    chart.draw(
-      `bars-${n}-${columns.map((c) => c.label).join("|")}`,
-      {
-        series,
-        axes: [{ ...axes("wheel", label)[0], splits: () => xs, values: (u, s) => s.map((v) => String(v)) }, axes("wheel", label)[1]],
-        scales: { x: { time: false, range: [0.5, n + 0.5] }, y: { range: (u, min, max) => [0, max * 1.08] } },
-        cursor: { drag: { x: false, y: false } },
-      },
-      data,
-    );
-  }
+  const [unit, label] = BAR_UNITS[key];
+  const series = [xSeries("wheel")];
+  const data = [xs];
+  columns.forEach((c, k) => {
+    series.push(line(c.label, c.color, unit, { fill: `${c.color}cc`, width: 0, paths: groupedBars(k, columns.length), points: { show: false }, fillTo: 0 }));
+    data.push(c.alloc[key].map((v) => v / 1e3));
+  });
+  chart.draw(
+    `bars-${n}-${columns.map((c) => c.label).join("|")}`,
+    {
+      series,
+      axes: [{ ...axes("wheel", label)[0], splits: () => xs, values: (u, s) => s.map((v) => String(v)) }, axes("wheel", label)[1]],
+      scales: { x: { time: false, range: [0.5, n + 0.5] }, y: { range: (u, min, max) => [0, max * 1.08] } },
+      cursor: { drag: { x: false, y: false } },
+    },
+    data,
+  );
 }

@@ -14,7 +14,7 @@
 // through a TaskQueue, one piece per task, so streaming results never block the page.
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
 import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
-import { allocationTable, drawAllocationBars } from "./allocation.js";
+import { allocationTable, drawAllocationBar } from "./allocation.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
 import { conditionText, DutyResults } from "./duty-results.js";
 import { EXTRA_INDEXES, fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
@@ -157,7 +157,8 @@ export class Results {
     const haveBoth = Boolean(report.equal && report.expert);
     if (sig("alloc", haveBoth)) {
       this.#renderAllocationTable(report, report.baseline.ks.length);
-      if (haveBoth) this.#queue.add("alloc-charts", () => this.#drawAllocationCharts(report));
+      // One chart per task, as every chart here: building a plot lays out the page.
+      if (haveBoth) for (const key of ["ks", "cs"]) this.#queue.add(`alloc-${key}`, () => this.#drawAllocationChart(report, key));
     }
     if (sig("top", `${haveBoth}:${certKey}`)) this.#renderTop(report, report.baseline.ks.length);
     // A self-check repair re-runs a search and lengthens its history: key on the histories.
@@ -727,10 +728,10 @@ export class Results {
 
   // ----------------------------------------------------------------- charts ---
 
-  #drawAllocationCharts(report) {
-    drawAllocationBars(
-      this.#charts.ks,
-      this.#charts.cs,
+  #drawAllocationChart(report, key) {
+    drawAllocationBar(
+      this.#charts[key],
+      key,
       ALLOCS.map((a) => ({ label: ALLOC_LABEL[a], color: ALLOC_COLORS[a], alloc: a === "baseline" ? report.baseline : report[a] })),
     );
   }
