@@ -116,6 +116,20 @@ pub fn check_range(
     Ok(())
 }
 
+/// [`check_range`] for a field whose name is built only when the value is refused: a search
+/// validates every allocation it rates, and formatting 24 names each time showed in profiles.
+pub fn check_range_with(
+    field: impl FnOnce() -> String,
+    value: f64,
+    (lo, hi): (f64, f64),
+    unit: &str,
+) -> Result<(), InputError> {
+    if !value.is_finite() || value < lo || value > hi {
+        return check_range(&field(), value, lo, hi, unit);
+    }
+    Ok(())
+}
+
 /// Checks `0 < value <= hi` and finiteness.
 pub fn check_positive(field: &str, value: f64, hi: f64, unit: &str) -> Result<(), InputError> {
     if !value.is_finite() || value <= 0.0 || value > hi {

@@ -249,7 +249,7 @@ impl Model {
                 Some(j) if j < i => continue,
                 Some(j) => {
                     let lj = real[j].0;
-                    let wn = libm::sqrt(li * lj);
+                    let wn = f64::sqrt(li * lj);
                     let e: Vec<f64> = (0..d).map(|r| ei[r] + real[j].2[r]).collect();
                     (wn / (2.0 * PI), -(li + lj) / (2.0 * wn), e)
                 }
@@ -270,7 +270,7 @@ impl Model {
     fn modes_undamped_with_modal_damping(&self) -> Vec<Mode> {
         let d = self.dof();
         let mm = self.mass_matrix();
-        let s: Vec<f64> = (0..d).map(|i| 1.0 / libm::sqrt(mm[(i, i)])).collect();
+        let s: Vec<f64> = (0..d).map(|i| 1.0 / f64::sqrt(mm[(i, i)])).collect();
         let (k, c) = (self.stiffness_matrix(), self.damping_matrix());
         let kt = DMatrix::from_fn(d, d, |i, j| s[i] * k[(i, j)] * s[j]);
         let Some(e) = nalgebra::SymmetricEigen::try_new(kt, f64::EPSILON, 1000 * d) else {
@@ -279,7 +279,7 @@ impl Model {
         let mut modes = Vec::new();
         for j in 0..d {
             let v: Vec<f64> = (0..d).map(|i| e.eigenvectors[(i, j)]).collect();
-            let wn = libm::sqrt(e.eigenvalues[j].max(0.0));
+            let wn = f64::sqrt(e.eigenvalues[j].max(0.0));
             let cj: f64 = (0..d)
                 .map(|r| v[r] * s[r] * (0..d).map(|q| c[(r, q)] * s[q] * v[q]).sum::<f64>())
                 .sum();
@@ -368,7 +368,7 @@ pub fn hessenberg_qr_eigenvalues(a: &DMatrix<f64>) -> Option<Vec<Complex64>> {
                 if l == u - 1 {
                     let p = 0.5 * (y - x);
                     let q = p * p + w;
-                    let z = libm::sqrt(q.abs());
+                    let z = f64::sqrt(q.abs());
                     x += t;
                     if q >= 0.0 {
                         let z = p + sign(z, p);
@@ -442,7 +442,7 @@ pub fn hessenberg_qr_eigenvalues(a: &DMatrix<f64>) -> Option<Vec<Complex64>> {
                                 r /= x;
                             }
                         }
-                        let s = sign(libm::sqrt(p * p + q * q + r * r), p);
+                        let s = sign(f64::sqrt(p * p + q * q + r * r), p);
                         if s != 0.0 {
                             if k == m {
                                 if l != m {

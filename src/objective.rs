@@ -229,7 +229,7 @@ pub fn fused_with_extra(
         let d = (ix.extra(t.index) - t.e0) / t.e0;
         s += t.weight * d * d;
     }
-    libm::sqrt(s)
+    f64::sqrt(s)
 }
 
 /// `U = sqrt(Σ w_j ((e_j − e0_j)/e0_j)²)` (paper Eq. 20).
@@ -240,7 +240,7 @@ pub fn fused(weights: &[f64; 5], e0: &[f64; 5], pi: &[f64; 5]) -> f64 {
             weights[j] * d * d
         })
         .sum();
-    libm::sqrt(s)
+    f64::sqrt(s)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

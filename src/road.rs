@@ -279,14 +279,14 @@ impl RoadSetup {
                     * dn
             })
             .sum();
-        if !variance.is_finite() || libm::sqrt(variance) > MAX_PROFILE_RMS_M {
+        if !variance.is_finite() || f64::sqrt(variance) > MAX_PROFILE_RMS_M {
             return Err(InputError::new(
                 "road.spectrum",
                 format!(
                     "this spectrum over [{}, {}] cycles/m gives a profile RMS of {:.3} m; no real road exceeds {MAX_PROFILE_RMS_M} m (ISO 8608 class H over the default band is 0.49 m): lower the level or raise road.n_lo_cycles_per_m",
                     self.n_lo_cycles_per_m,
                     self.n_hi_cycles_per_m,
-                    libm::sqrt(variance)
+                    f64::sqrt(variance)
                 ),
             ));
         }
@@ -329,14 +329,14 @@ impl Road {
             .collect();
         let amplitude_m = n_k
             .iter()
-            .map(|&nk| libm::sqrt(2.0 * setup.spectrum.psd_m3(nk) * dn))
+            .map(|&nk| f64::sqrt(2.0 * setup.spectrum.psd_m3(nk) * dn))
             .collect();
         let phase_left_rad: Vec<f64> = (0..n).map(|_| 2.0 * PI * unit_f64(&mut rng)).collect();
         let psi: Vec<f64> = (0..n).map(|_| 2.0 * PI * unit_f64(&mut rng)).collect();
         let phase_right_rad = (0..n)
             .map(|k| {
                 let rho = coherence(rut_distance_m, n_k[k]);
-                let fresh = libm::sqrt(1.0 - rho);
+                let fresh = f64::sqrt(1.0 - rho);
                 (rho * phase_left_rad[k] + fresh * psi[k]) / (rho + fresh)
             })
             .collect();

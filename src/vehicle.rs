@@ -2,7 +2,7 @@
 //!
 //! Nothing here hard-codes six wheels a side. The paper's Table 5 vehicle is only the default.
 
-use crate::error::{check_range, InputError};
+use crate::error::{check_range, check_range_with, InputError};
 use serde::{Deserialize, Serialize};
 
 /// Most wheels the model accepts on one side. Bounds the work of every evaluation.
@@ -193,7 +193,7 @@ impl Vehicle {
             // At most critical damping of the wheel on its tyre, 2√(kt·mt): a tyre or track
             // pad is a lightly damped spring, and beyond that the wheel would follow the road
             // through its damper faster than any time step resolves.
-            let critical = 2.0 * libm::sqrt(w.tyre_stiffness_n_per_m * w.mass_kg);
+            let critical = 2.0 * f64::sqrt(w.tyre_stiffness_n_per_m * w.mass_kg);
             if !w.tyre_damping_ns_per_m.is_finite()
                 || w.tyre_damping_ns_per_m < 0.0
                 || w.tyre_damping_ns_per_m > critical
@@ -292,18 +292,16 @@ impl Allocation {
             }
         }
         for i in 0..n {
-            check_range(
-                &format!("allocation.ks_n_per_m[{}]", i + 1),
+            check_range_with(
+                || format!("allocation.ks_n_per_m[{}]", i + 1),
                 self.ks_n_per_m[i],
-                SUSPENSION_STIFFNESS_N_PER_M.0,
-                SUSPENSION_STIFFNESS_N_PER_M.1,
+                SUSPENSION_STIFFNESS_N_PER_M,
                 "N/m",
             )?;
-            check_range(
-                &format!("allocation.cs_ns_per_m[{}]", i + 1),
+            check_range_with(
+                || format!("allocation.cs_ns_per_m[{}]", i + 1),
                 self.cs_ns_per_m[i],
-                SUSPENSION_DAMPING_NS_PER_M.0,
-                SUSPENSION_DAMPING_NS_PER_M.1,
+                SUSPENSION_DAMPING_NS_PER_M,
                 "N s/m",
             )?;
         }

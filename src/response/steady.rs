@@ -345,7 +345,7 @@ impl SteadyPlan {
         let mut spectra = vec![Complex64::default(); self.wheels * m];
         let harmonics = self.solve(vehicle, alloc, |i, k, d| spectra[i * m + k] = d);
         let rms = |f: fn(&Harmonic) -> Complex64| {
-            libm::sqrt(harmonics.iter().map(|h| f(h).norm_sqr()).sum::<f64>() / 2.0)
+            f64::sqrt(harmonics.iter().map(|h| f(h).norm_sqr()).sum::<f64>() / 2.0)
         };
         let mut disp_max_m = Vec::with_capacity(self.wheels);
         let mut limit_hits = Vec::with_capacity(self.wheels);
@@ -367,7 +367,7 @@ impl SteadyPlan {
         };
         Summary {
             acc1_rms_m_per_s2: rms(|h| h.acc1),
-            aw1_m_per_s2: libm::sqrt(weighted(&self.fixed.aw_weight)),
+            aw1_m_per_s2: f64::sqrt(weighted(&self.fixed.aw_weight)),
             absorbed_power1_w: weighted(&self.fixed.power_weight),
             disp_max_m,
             relvel1_rms_m_per_s: rms(|h| h.relvel1),
@@ -502,7 +502,7 @@ impl SteadyPlan {
     /// `M ≤ max_j |S_j| / (1 − σ² h²/8)`; a pure tone (`σ = 0`) gives its amplitude exactly.
     fn ceiling(&self, max_abs2: f64) -> f64 {
         let sigma_h = PI * (self.harmonics() as f64 - 1.0) / self.samples as f64;
-        libm::sqrt(max_abs2) / (1.0 - sigma_h * sigma_h / 8.0)
+        f64::sqrt(max_abs2) / (1.0 - sigma_h * sigma_h / 8.0)
     }
 
     /// Settles candidate peaks `(estimate, grid index, [a, b, c])` on the exact signal, best
@@ -700,7 +700,7 @@ impl Sums {
     /// The summary from the harmonic sums (each RMS is √(Σ/2) of one-sided amplitudes) and
     /// the wheel maxima: the one place the full and the objective-only paths build it.
     fn summary(self, disp_max_m: Vec<f64>, limit_hits: Vec<usize>) -> Summary {
-        let rms = |x: f64| libm::sqrt(x / 2.0);
+        let rms = |x: f64| f64::sqrt(x / 2.0);
         Summary {
             acc1_rms_m_per_s2: rms(self.acc1),
             aw1_m_per_s2: rms(self.aw1),
@@ -1259,8 +1259,8 @@ fn sine_fit([a, b, c]: [f64; 3]) -> f64 {
     if sin2 <= 0.0 {
         return b;
     }
-    let a_sin_phi = -0.5 * (c - a) / libm::sqrt(sin2);
-    libm::sqrt(b * b + a_sin_phi * a_sin_phi)
+    let a_sin_phi = -0.5 * (c - a) / f64::sqrt(sin2);
+    f64::sqrt(b * b + a_sin_phi * a_sin_phi)
 }
 
 /// [`sine_fit`]'s peak place `−φ/(ωh)`, in grid steps from the middle sample, within ±1.
@@ -1270,7 +1270,7 @@ fn sine_fit_offset([a, b, c]: [f64; 3]) -> f64 {
     if sin2 <= 0.0 {
         return 0.0;
     }
-    let a_sin_phi = -0.5 * (c - a) / libm::sqrt(sin2);
+    let a_sin_phi = -0.5 * (c - a) / f64::sqrt(sin2);
     (-libm::atan2(a_sin_phi, b) / libm::acos(cos_wh)).clamp(-1.0, 1.0)
 }
 

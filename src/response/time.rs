@@ -446,11 +446,11 @@ fn run(
         }
     }
     let count = (total - first) as f64;
-    let rms = |i: usize| libm::sqrt(sumsq[i] / count);
+    let rms = |i: usize| f64::sqrt(sumsq[i] / count);
     TimeResult {
         summary: Summary {
             acc1_rms_m_per_s2: rms(ACC1),
-            aw1_m_per_s2: libm::sqrt(aw_sumsq / count),
+            aw1_m_per_s2: f64::sqrt(aw_sumsq / count),
             absorbed_power1_w: power_sumsq / count,
             disp_max_m: disp_max,
             relvel1_rms_m_per_s: rms(RELVEL1),

@@ -32,7 +32,7 @@ pub fn transfer() -> Cascade {
             Section {
                 num: [44.0, 1.0, 0.0],
                 den: [750.0, 24.0, 1.0],
-                prewarp_rad_per_s: libm::sqrt(750.0),
+                prewarp_rad_per_s: f64::sqrt(750.0),
             },
         ],
     }

@@ -58,8 +58,8 @@ impl Cascade {
 
     /// |H(f)|.
     pub fn gain(&self, f_hz: f64) -> f64 {
-        // `norm_sqr` and `libm::sqrt`, not `norm` (std's hypot): the bits must match in wasm.
-        libm::sqrt(self.response(2.0 * PI * f_hz).norm_sqr())
+        // `norm_sqr` and `sqrt`, not `norm` (std's hypot): the bits must match in wasm.
+        f64::sqrt(self.response(2.0 * PI * f_hz).norm_sqr())
     }
 
     /// An `n`-pole Butterworth low-pass at `fc_hz` (n even), as biquads.

@@ -68,7 +68,7 @@ impl DriverHarmonics {
 
     /// RMS of the unweighted acceleration (m/s²): PI1.
     pub fn rms_m_per_s2(&self) -> f64 {
-        libm::sqrt(self.acc_m_per_s2.iter().map(|a| a.norm_sqr()).sum::<f64>() / 2.0)
+        f64::sqrt(self.acc_m_per_s2.iter().map(|a| a.norm_sqr()).sum::<f64>() / 2.0)
     }
 
     /// ISO 2631-1 Wk-weighted RMS acceleration a_w (m/s²).
@@ -104,7 +104,7 @@ pub fn weighted_rms(freq_hz: &[f64], acc_m_per_s2: &[Complex64]) -> f64 {
             g * g * a.norm_sqr()
         })
         .sum();
-    libm::sqrt(ms / 2.0)
+    f64::sqrt(ms / 2.0)
 }
 
 /// Exact Pradko–Lee absorbed power of a sum of harmonics (W):
@@ -134,7 +134,7 @@ pub fn weighted_rms_from_psd(freq_hz: &[f64], psd_m2_per_s4_hz: &[f64]) -> f64 {
             w * w * g * df
         })
         .sum();
-    libm::sqrt(ms)
+    f64::sqrt(ms)
 }
 
 /// Absorbed power (W) from the same PSD: `Σ |H(f_k)|² G_k Δf (ft/m)²`.

@@ -120,7 +120,7 @@ impl ShockSetup {
     /// Distance over which the wheel touches the obstacle (m): `2 sqrt(r² + 2Rr)`.
     pub fn contact_length_m(&self) -> f64 {
         let (r, big_r) = (self.radius_m(), self.wheel_radius_m);
-        2.0 * libm::sqrt(r * r + 2.0 * big_r * r)
+        2.0 * f64::sqrt(r * r + 2.0 * big_r * r)
     }
 
     /// Rise of the wheel centre (m) when the wheel has travelled `x_m` past its first touch.
@@ -132,7 +132,7 @@ impl ShockSetup {
             return 0.0;
         }
         let rho = big_r + r;
-        (libm::sqrt(rho * rho - d * d) - big_r).max(0.0)
+        (f64::sqrt(rho * rho - d * d) - big_r).max(0.0)
     }
 }
 

@@ -97,7 +97,7 @@ impl WindowSignal<'_> {
                 peak = v.abs();
             }
         }
-        let rms = libm::sqrt(sum2 / total as f64);
+        let rms = f64::sqrt(sum2 / total as f64);
         DoseValues {
             vdv_m_per_s175: libm::pow(sum4 * h, 0.25),
             peak_m_per_s2: peak,
