@@ -8,7 +8,8 @@
 //
 // First it times the steady evaluator in one Web Worker (fast, a generation at once, and the
 // reference per-harmonic sum) against the native CLI's `bench --quick`.
-// Targets: wasm evaluate ≥ 60 % of native; default study ≤ 8 s on 2 workers, no main-thread
+// Targets: wasm evaluate ≥ 60 % of native; default study ≤ 8 s on 2 workers (the median of
+// --runs, default 3), no main-thread
 // task over 50 ms. A JSON summary goes to FILE (default target/bench-web.json).
 import { execFileSync } from "node:child_process";
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
@@ -20,7 +21,7 @@ import { launch, collectErrors } from "../tests/page/browser.mjs";
 const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), "..");
 const args = process.argv.slice(2);
 const runsAt = args.indexOf("--runs");
-const runs = runsAt >= 0 ? Math.max(1, Number(args[runsAt + 1]) || 1) : 1;
+const runs = runsAt >= 0 ? Math.max(1, Number(args[runsAt + 1]) || 1) : 3;
 const native = !args.includes("--no-native");
 const jsonAt = args.indexOf("--json");
 const jsonPath = jsonAt >= 0 ? args[jsonAt + 1] : path.join(ROOT, "target/bench-web.json");
@@ -33,6 +34,19 @@ const studyTarget = duty ? 60 : 8;
 let wasmRates = null;
 let nativeRates = null;
 
+const BIN = path.join(ROOT, "target/release/trackride");
+/** The native CLI's steady `evaluate` rate (`bench --quick`, per CPU second). */
+function nativeEvaluatePerS() {
+  if (!existsSync(BIN)) execFileSync("cargo", ["build", "--release", "--quiet"], { cwd: ROOT, stdio: "inherit" });
+  const quick = execFileSync(BIN, ["bench", "--quick"], { cwd: ROOT, encoding: "utf8" });
+  const m = quick.match(/steady-state evaluate[^:]*: (\d+) evaluations/);
+  return m ? Number(m[1]) : null;
+}
+// Native is timed just before the browser starts and again after it closes, and the higher
+// rate is the one the wasm rate is held against: a slow spell of a shared machine then
+// cannot flatter the ratio.
+const nativeBefore = native ? nativeEvaluatePerS() : null;
+
 const srv = await startServer({ root: ROOT, port: 0 });
 const context = await launch();
 const results = [];
@@ -43,6 +57,13 @@ try {
   await page.evaluate(() => window.trackride.ready);
   const info = await page.evaluate(() => ({ pool: window.trackride.poolSize(), cores: navigator.hardwareConcurrency, ua: navigator.userAgent }));
   console.log(`bench-web: Chromium ${info.ua.match(/Chrome\/[\d.]+/)?.[0] ?? "?"}, ${info.cores} logical cores, pool of ${info.pool} workers`);
+  // On load the page rates the baseline (the quick check) and times a few jobs for the cost
+  // estimate, on its own workers: wait for both, so the timing below has the cores to itself.
+  await page.waitForFunction(
+    () => /steady state: \d+ ms in a worker/.test(document.getElementById("quick-status").textContent) && /measured here/.test(document.getElementById("cost-line").textContent),
+    null,
+    { timeout: 300_000, polling: 100 },
+  );
   // The steady evaluator in one Web Worker: a dedicated instance of the page's own compute
   // worker (www/worker.js, a same-origin module worker as the page's CSP requires), timed by
   // its wall clock while the main thread only waits. Before the study runs, so the pool has
@@ -67,7 +88,7 @@ try {
       }),
   );
   console.log(
-    `bench-web: wasm steady evaluate (one worker, wall time): ${wasmRates.evaluate_per_s.toFixed(0)}/s; generation at once ${wasmRates.batch_per_s.toFixed(0)}/s; reference sum ${wasmRates.reference_per_s.toFixed(0)}/s (${(wasmRates.evaluate_per_s / wasmRates.reference_per_s).toFixed(2)}×)`,
+    `bench-web: wasm steady evaluate (one worker, wall time, best of 5 windows): ${wasmRates.evaluate_per_s.toFixed(0)}/s; generation at once ${wasmRates.batch_per_s.toFixed(0)}/s; reference sum ${wasmRates.reference_per_s.toFixed(0)}/s (${(wasmRates.evaluate_per_s / wasmRates.reference_per_s).toFixed(2)}×)`,
   );
   if (duty) {
     await page.evaluate((d) => window.trackride.setSetup({ ...window.trackride.getSetup(), duty: d }), duty);
@@ -118,30 +139,35 @@ try {
 
 let nativeStudy = null;
 if (native) {
-  const bin = path.join(ROOT, "target/release/trackride");
-  if (!existsSync(bin)) execFileSync("cargo", ["build", "--release", "--quiet"], { cwd: ROOT, stdio: "inherit" });
-  const quick = execFileSync(bin, ["bench", "--quick"], { cwd: ROOT, encoding: "utf8" });
-  const m = quick.match(/steady-state evaluate[^:]*: (\d+) evaluations/);
-  nativeRates = m ? { evaluate_per_s: Number(m[1]) } : null;
+  const after = nativeEvaluatePerS();
+  const best = Math.max(nativeBefore ?? 0, after ?? 0);
+  nativeRates = best > 0 ? { evaluate_per_s: best, before_per_s: nativeBefore, after_per_s: after } : null;
   if (nativeRates && wasmRates) {
     const ratio = wasmRates.evaluate_per_s / nativeRates.evaluate_per_s;
-    console.log(`bench-web: native steady evaluate ${nativeRates.evaluate_per_s}/s (per CPU second); wasm/native ${(100 * ratio).toFixed(0)} % (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"})`);
+    console.log(`bench-web: native steady evaluate ${nativeRates.evaluate_per_s}/s (per CPU second, best of 5 windows; the higher of ${nativeBefore}/s before the browser and ${after}/s after); wasm/native ${(100 * ratio).toFixed(0)} % (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"})`);
   }
-  const out = execFileSync(bin, ["study", ...(duty ? ["--duty", dutyFile] : [])], { cwd: ROOT, encoding: "utf8" });
+  const out = execFileSync(BIN, ["study", ...(duty ? ["--duty", dutyFile] : [])], { cwd: ROOT, encoding: "utf8" });
   const wall = out.match(/wall time ([\d.]+) s on (\d+) thread/);
   console.log(`bench-web: native default study: ${wall ? `${wall[1]} s on ${wall[2]} thread(s)` : "(no timing line)"}`);
   nativeStudy = wall ? { wall_s: Number(wall[1]), threads: Number(wall[2]) } : null;
 }
 
-const worst = results.reduce((m, r) => Math.max(m, r.wall_s), 0);
+// The study's figure is the median run (a shared machine has slow spells; the range is
+// printed with it); the long-task figure is the longest task of any run.
+const walls = results.map((r) => r.wall_s).sort((a, b) => a - b);
+const median = walls.length % 2 ? walls[(walls.length - 1) / 2] : (walls[walls.length / 2 - 1] + walls[walls.length / 2]) / 2;
+const worst = walls[walls.length - 1];
 const longest = results.reduce((m, r) => Math.max(m, r.longest_ms), 0);
-console.log(`bench-web: browser study: ${worst.toFixed(2)} s (target ≤ ${studyTarget} s: ${worst <= studyTarget ? "met" : "MISSED"}), longest main-thread task ${longest.toFixed(0)} ms (target ≤ 50 ms: ${longest <= 50 ? "met" : "MISSED"})`);
+console.log(
+  `bench-web: browser study: ${median.toFixed(2)} s, the median of ${walls.length} run${walls.length === 1 ? "" : "s"} (${walls[0].toFixed(2)}–${worst.toFixed(2)} s; target ≤ ${studyTarget} s: ${median <= studyTarget ? "met" : "MISSED"}), longest main-thread task ${longest.toFixed(0)} ms (target ≤ 50 ms: ${longest <= 50 ? "met" : "MISSED"})`,
+);
 const summary = {
   wasm: wasmRates,
   native: nativeRates,
   wasm_over_native: wasmRates && nativeRates ? wasmRates.evaluate_per_s / nativeRates.evaluate_per_s : null,
   duty: duty ? { file: dutyFile, conditions: duty.conditions.length } : null,
   browser_study: results.map(({ tasks, ...r }) => r),
+  browser_study_median_s: median,
   browser_study_worst_s: worst,
   longest_main_thread_task_ms: longest,
   native_study: nativeStudy,

@@ -420,15 +420,20 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
         .map_err(input_error)?;
     let a = setup.design.baseline(&setup.vehicle);
     let generation = crate::response::steady::bench_generation(&setup);
-    let rate = |per_call: usize, f: &dyn Fn()| {
-        f();
+    // The best of five windows, as `trackride bench` measures natively (src/cli/bench.rs
+    // says why).
+    let window = |per_call: usize, f: &dyn Fn()| {
         let t = js_sys::Date::now();
         let mut n = 0usize;
-        while js_sys::Date::now() - t < min_ms || n == 0 {
+        while js_sys::Date::now() - t < min_ms / 5.0 || n == 0 {
             f();
             n += per_call;
         }
         n as f64 * 1000.0 / (js_sys::Date::now() - t)
+    };
+    let rate = |per_call: usize, f: &dyn Fn()| {
+        f();
+        (0..5).map(|_| window(per_call, f)).fold(0.0, f64::max)
     };
     // What a search calls (the objective only), as `trackride bench` measures it natively.
     let fast = rate(1, &|| {

@@ -20,10 +20,37 @@ fn thread_cpu_s() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
+/// Windows each rate is measured over; [`rate`] and [`rates`] keep the best.
+const WINDOWS: usize = 8;
+
 /// Calls `f` (which does `per_call` evaluations) for at least `min_s` and returns the
-/// evaluations per second of one core: per CPU second of this thread where measurable.
+/// evaluations per second of one core: per CPU second of this thread where measurable, the
+/// best of [`WINDOWS`] windows. On a shared virtual machine one window can run a third slower
+/// than the next from work CPU-time accounting does not see (other guests, cache and memory
+/// traffic); the best window is the figure the code itself sets.
 fn rate(min_s: f64, per_call: usize, f: &mut dyn FnMut()) -> f64 {
-    f();
+    rates(min_s, &mut [(per_call, f)])[0]
+}
+
+/// [`rate`] of several calls, their windows taken in turn (call 1, call 2, ..., call 1, ...)
+/// over `min_s` in all, so a slow spell of the machine falls on all of them alike and their
+/// ratios hold.
+fn rates(min_s: f64, calls: &mut [(usize, &mut dyn FnMut())]) -> Vec<f64> {
+    for (_, f) in calls.iter_mut() {
+        f();
+    }
+    let window_s = min_s / (WINDOWS * calls.len()) as f64;
+    let mut best = vec![0.0f64; calls.len()];
+    for _ in 0..WINDOWS {
+        for ((per_call, f), b) in calls.iter_mut().zip(&mut best) {
+            *b = b.max(window_rate(window_s, *per_call, *f));
+        }
+    }
+    best
+}
+
+/// One window of [`rate`].
+fn window_rate(min_s: f64, per_call: usize, f: &mut dyn FnMut()) -> f64 {
     let (t, c) = (Instant::now(), thread_cpu_s());
     let mut n = 0usize;
     while t.elapsed().as_secs_f64() < min_s || n == 0 {
@@ -60,34 +87,53 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
     }
+    println!(
+        "rates: evaluations per CPU second of one core, the best of {WINDOWS} windows, the evaluators' windows taken in turn"
+    );
     let v = Vehicle::default();
     let ev = Evaluator::new(&v, &Conditions::default(), &Constraints::default())?;
     let a = Allocation::baseline(&v);
-    let reference = rate(1.0, 1, &mut || {
-        let _ = ev.plan().evaluate_reference(&v, &a, None);
-    });
+    let setup = Setup::default();
+    let generation = crate::response::steady::bench_generation(&setup);
     // The searches rate the objective only (a wheel's maximum is settled only where it can
     // change the violation); reports rate every wheel's maximum. Both are printed; the
     // targets are on what the searches call.
-    let steady = rate(2.0, 1, &mut || {
-        let _ = ev.evaluate_objective(&a);
-    });
-    let full = rate(1.0, 1, &mut || {
-        let _ = ev.evaluate(&a);
-    });
+    let (mut reference, mut steady, mut full) = (
+        || {
+            let _ = ev.plan().evaluate_reference(&v, &a, None);
+        },
+        || {
+            let _ = ev.evaluate_objective(&a);
+        },
+        || {
+            let _ = ev.evaluate(&a);
+        },
+    );
+    let (mut batch, mut batch_full) = (
+        || {
+            let _ = ev.evaluate_objective_batch(&generation);
+        },
+        || {
+            let _ = ev.evaluate_batch(&generation);
+        },
+    );
+    let n = generation.len();
+    let r = rates(
+        8.0,
+        &mut [
+            (1, &mut reference),
+            (1, &mut steady),
+            (1, &mut full),
+            (n, &mut batch),
+            (n, &mut batch_full),
+        ],
+    );
+    let (reference, steady, full, batch, batch_full) = (r[0], r[1], r[2], r[3], r[4]);
     println!(
         "steady-state evaluate (objective, as a search calls it): {steady:.0} evaluations/s (one core; target ≥ 10000: {}); {:.2}× the reference per-harmonic sum ({reference:.0}/s); every wheel's maximum: {full:.0}/s",
         verdict(steady >= 10_000.0),
         steady / reference
     );
-    let setup = Setup::default();
-    let generation = crate::response::steady::bench_generation(&setup);
-    let batch = rate(2.0, generation.len(), &mut || {
-        let _ = ev.evaluate_objective_batch(&generation);
-    });
-    let batch_full = rate(1.0, generation.len(), &mut || {
-        let _ = ev.evaluate_batch(&generation);
-    });
     println!(
         "generation of {} rated at once (objective): {batch:.0} evaluations/s/core (target ≥ 12000: {}); {:.2}× the reference; every wheel's maximum: {batch_full:.0}/s/core",
         generation.len(),
