@@ -22,7 +22,8 @@ use crate::duty::DutyEvaluator;
 use crate::error::InputError;
 use crate::objective::Design;
 use crate::pso::{
-    is_feasible, Bounds, PatternSearch, PsoSettings, SearchMethod, SearchSettings, Swarm,
+    is_feasible, penalised, travel_penalty, Bounds, PatternSearch, PsoSettings, SearchMethod,
+    SearchSettings, Swarm,
 };
 use crate::response::Evaluator;
 use crate::setup::Setup;
@@ -374,6 +375,8 @@ struct Search {
     outstanding: usize,
     archive: Vec<FrontPoint>,
     evaluations: usize,
+    /// An anchor ranks as the study's search of its index does ([`travel_penalty`]).
+    penalty: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -890,7 +893,12 @@ fn best_under<T>(archive: &[T], key: impl Fn(&T) -> [f64; 2], eps: f64) -> Optio
 
 impl Search {
     fn new(goal: Goal, swarm: Swarm) -> Search {
+        let penalty = match goal {
+            Goal::Anchor { index } => travel_penalty(index, swarm.dimension()),
+            Goal::Sweep { .. } => None,
+        };
         Search {
+            penalty,
             goal,
             swarm: Optimizer::Swarm(Box::new(swarm)),
             polish: None,
@@ -930,7 +938,7 @@ impl Search {
     /// What the swarm minimises for a rating: (value, violation).
     fn score(&self, x: usize, y: usize, r: &Rating) -> (f64, f64) {
         match self.goal {
-            Goal::Anchor { index } => (r.pi[index], r.violation),
+            Goal::Anchor { index } => penalised((r.pi[index], r.violation), self.penalty),
             Goal::Sweep { epsilon } => {
                 // The ε bound as one more constraint, its excess relative to ε.
                 let excess = ((r.pi[x] - epsilon) / epsilon.abs().max(f64::MIN_POSITIVE)).max(0.0);

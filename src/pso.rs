@@ -252,6 +252,37 @@ pub fn better(a: (f64, f64), b: (f64, f64)) -> bool {
     }
 }
 
+/// Weight (per metre of excess, so dimensionless against PI2's metres) of the exact penalty
+/// a free-mode PI2 search ranks by; see [`travel_penalty`].
+pub const TRAVEL_PENALTY: f64 = 2.0;
+
+/// The penalty weight the search for index `index` (0-based) ranks by in a design of
+/// `variables` variables: [`TRAVEL_PENALTY`] for PI2 (wheel 1's largest travel) in free mode
+/// (more than [`AUTO_RESTARTS_MAX_VARIABLES`] variables), otherwise none.
+///
+/// Why: at PI2's optimum several of the front-wheel rule's constraints `d_i ≤ d_1` are active
+/// at once, so under the feasibility rules the feasible descent directions form a thin cone
+/// that neither the swarm nor the polish keeps inside in 24 dimensions. Ranked by
+/// `d_1 + μ·Σ max(0, d_i − d_front)` they may cut across the boundary. The penalty is exact
+/// for `μ` above the constraints' Lagrange multipliers, which are at most 1 here (minimising
+/// `d_1` subject to `d_i ≤ d_1` is the minimax of the side's travels, whose multipliers sum
+/// to 1), and what the study reports is still the best *feasible* design the search rated.
+/// Measured over 8 free-mode problems (4 roads, 2 seeds): e0_2 lower on 7, by 0.48 % on
+/// average (docs/MODEL.md §7); in symmetric mode it gained nothing, so it is left off there.
+pub fn travel_penalty(index: usize, variables: usize) -> Option<f64> {
+    (index == 1 && variables > AUTO_RESTARTS_MAX_VARIABLES).then_some(TRAVEL_PENALTY)
+}
+
+/// A rating `(value, violation)` as a search ranks it: as it is, or with `penalty` the
+/// feasible-looking pair `(value + penalty·max(0, violation), 0)`. NaN stays NaN.
+pub fn penalised(rating: (f64, f64), penalty: Option<f64>) -> (f64, f64) {
+    match penalty {
+        Some(mu) if !rating.1.is_nan() => (rating.0 + mu * rating.1.max(0.0), 0.0),
+        Some(_) => (rating.0, f64::NAN),
+        None => rating,
+    }
+}
+
 /// Why a swarm stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum StopReason {

@@ -233,8 +233,8 @@ fn reference_run(
             });
         }
     }
-    let r = run_native(&reference_setup(setup, factor), threads)?;
-    if let (Some(p), Ok(text)) = (&path, serde_json::to_string(&r)) {
+    let r = trimmed(run_native(&reference_setup(setup, factor), threads)?);
+    if let (Some(p), Ok(text)) = (&path, serde_json::to_string_pretty(&r)) {
         if let Some(d) = p.parent() {
             let _ = std::fs::create_dir_all(d);
         }
@@ -245,6 +245,32 @@ fn reference_run(
     Ok(r)
 }
 
+/// A reference report without what the comparison never reads (the convergence curves and
+/// the time histories: 1.5 MB of a case's 1.6), so the references can live in the repository.
+fn trimmed(mut r: StudyReport) -> StudyReport {
+    for o in r
+        .singles
+        .iter_mut()
+        .chain(std::iter::once(&mut r.equal))
+        .chain(std::iter::once(&mut r.expert))
+        .flatten()
+    {
+        o.history.clear();
+        o.restart_histories.clear();
+    }
+    r.responses = crate::study::ResponseSet {
+        baseline: None,
+        equal: None,
+        expert: None,
+    };
+    r
+}
+
+/// Where `bench --optima` keeps its references unless `--reference-dir` says otherwise: the
+/// repository's `tests/optima`, where `tests/optima.rs` checks that every saved optimum still
+/// rates as saved (a change of the model's numbers would make them stale).
+pub const REFERENCE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/optima");
+
 /// Every optimum of the default search against a search at least `factor` times longer, on
 /// four road/speed pairs in symmetric and free mode. e0_j is compared directly; a fused optimum
 /// is rated by U under the reference e0 (the best single-index values known), against the
@@ -253,7 +279,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
     let mut factor = 20usize;
     let mut threads = threads_available();
     let mut only: Option<String> = None;
-    let mut reference_dir: Option<std::path::PathBuf> = None;
+    let mut reference_dir: Option<std::path::PathBuf> = Some(REFERENCE_DIR.into());
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {

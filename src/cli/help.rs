@@ -321,7 +321,7 @@ fn flags(command: &str) -> Vec<Flag> {
             ),
             flag(
                 "--reference-dir DIR",
-                "with --optima: save each reference run in DIR and reuse the saved ones (delete them after changing the search)",
+                "with --optima: where the reference runs are read back from, and a missing one is saved after it runs; default the repository's tests/optima (tests/optima.rs checks that each still rates as saved)",
             ),
             flag("--threads N", format!("with --optima: worker threads, 1 to {MAX_THREADS}; default every core")),
         ],

@@ -14,7 +14,10 @@ use crate::model::Model;
 use crate::objective::{
     fused, fused_with_extra, normalise_with_extra, ExtraTerm, Goal, WeightVector, EQUAL_WEIGHTS,
 };
-use crate::pso::{latin_hypercube, Candidate, PatternSearch, PsoSettings, SearchMethod, Swarm};
+use crate::pso::{
+    latin_hypercube, penalised, travel_penalty, Candidate, PatternSearch, PsoSettings,
+    SearchMethod, Swarm,
+};
 use crate::response::Evaluator;
 use crate::road::{GjbRoad, Spectrum};
 use crate::setup::Setup;
@@ -1011,6 +1014,11 @@ impl StudyDriver {
         );
         let bounds = self.setup.design.bounds(&self.setup.vehicle);
         let run = &mut self.runs[r];
+        // What the swarm and the polish rank by; `br.best` keeps the feasibility rules.
+        let penalty = match run.goal {
+            Some(Goal::Single { index }) => travel_penalty(index, bounds.dimension()),
+            _ => None,
+        };
         let share = RATED_CAP / (5 + self.extras.len()) / run.branches.len().max(1);
         let br = &mut run.branches[b];
         let results = std::mem::take(&mut br.results);
@@ -1022,7 +1030,7 @@ impl StudyDriver {
         for (k, res) in results.into_iter().enumerate() {
             let (value, violation, ix) =
                 res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
-            pairs.push((value, violation));
+            pairs.push(penalised((value, violation), penalty));
             if keep
                 && br.rated < share
                 && ix.violation == 0.0
@@ -1064,15 +1072,16 @@ impl StudyDriver {
                 if br.swarm.is_done() {
                     br.swarm_best = br.best.as_ref().map(|(c, _)| c.value);
                     br.done = true;
+                    // The polish goes on from the swarm's best under the swarm's ranking
+                    // (the trade-off front's anchors do the same, so they replay this run).
+                    let start = match penalty {
+                        Some(_) => br.swarm.best().cloned(),
+                        None => br.best.as_ref().map(|(c, _)| c.clone()),
+                    };
                     if br.polish_cap > 0 {
-                        if let Some((c, _)) = &br.best {
-                            let p = PatternSearch::new(
-                                bounds,
-                                c.clone(),
-                                lo_step,
-                                min_step,
-                                br.polish_cap,
-                            )?;
+                        if let Some(c) = start {
+                            let p =
+                                PatternSearch::new(bounds, c, lo_step, min_step, br.polish_cap)?;
                             br.done = p.is_done();
                             br.polish = Some(p);
                         }
