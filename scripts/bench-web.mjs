@@ -9,8 +9,8 @@
 // First it times the steady evaluator in one Web Worker (fast, a generation at once, and the
 // reference per-harmonic sum) against the native CLI's `bench --quick`.
 // Targets: wasm evaluate ≥ 60 % of native; default study ≤ 8 s on 2 workers (the median of
-// --runs, default 3), no main-thread
-// task over 50 ms. A JSON summary goes to FILE (default target/bench-web.json).
+// --runs, default 3), no main-thread task over 50 ms. A JSON summary goes to FILE (default
+// target/bench-web.json).
 import { execFileSync } from "node:child_process";
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import path from "node:path";

@@ -105,15 +105,7 @@ pub fn check_range(
     hi: f64,
     unit: &str,
 ) -> Result<(), InputError> {
-    if !value.is_finite() || value < lo || value > hi {
-        return Err(InputError::new(
-            field,
-            format!("must be a number from {lo} to {hi} {unit}, got {value}")
-                .trim_end()
-                .to_string(),
-        ));
-    }
-    Ok(())
+    check_range_with(|| field.to_string(), value, (lo, hi), unit)
 }
 
 /// [`check_range`] for a field whose name is built only when the value is refused: a search
@@ -125,7 +117,12 @@ pub fn check_range_with(
     unit: &str,
 ) -> Result<(), InputError> {
     if !value.is_finite() || value < lo || value > hi {
-        return check_range(&field(), value, lo, hi, unit);
+        return Err(InputError::new(
+            field(),
+            format!("must be a number from {lo} to {hi} {unit}, got {value}")
+                .trim_end()
+                .to_string(),
+        ));
     }
     Ok(())
 }

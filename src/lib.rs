@@ -23,6 +23,7 @@ pub mod road;
 pub mod setup;
 pub mod share;
 pub mod study;
+pub mod timing;
 pub mod vehicle;
 
 pub use error::InputError;

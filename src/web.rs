@@ -420,31 +420,29 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
         .map_err(input_error)?;
     let a = setup.design.baseline(&setup.vehicle);
     let generation = crate::response::steady::bench_generation(&setup);
-    // The best of five windows, as `trackride bench` measures natively (src/cli/bench.rs
-    // says why).
-    let window = |per_call: usize, f: &dyn Fn()| {
-        let t = js_sys::Date::now();
-        let mut n = 0usize;
-        while js_sys::Date::now() - t < min_ms / 5.0 || n == 0 {
-            f();
-            n += per_call;
-        }
-        n as f64 * 1000.0 / (js_sys::Date::now() - t)
-    };
-    let rate = |per_call: usize, f: &dyn Fn()| {
-        f();
-        (0..5).map(|_| window(per_call, f)).fold(0.0, f64::max)
-    };
-    // What a search calls (the objective only), as `trackride bench` measures it natively.
-    let fast = rate(1, &|| {
+    // The best of five windows each, taken in turn, as `trackride bench` measures natively
+    // (src/timing.rs says why); wall time, the only clock a worker has.
+    let mut fast_call = || {
         let _ = ev.evaluate_objective(&a);
-    });
-    let batch = rate(generation.len(), &|| {
+    };
+    let mut batch_call = || {
         let _ = ev.evaluate_objective_batch(&generation);
-    });
-    let reference = rate(1, &|| {
+    };
+    let mut reference_call = || {
         let _ = ev.plan().evaluate_reference(&setup.vehicle, &a, None);
-    });
+    };
+    let r = crate::timing::best_rates(
+        5,
+        min_ms / 5000.0,
+        &mut [
+            (1, &mut fast_call),
+            (generation.len(), &mut batch_call),
+            (1, &mut reference_call),
+        ],
+        &|| js_sys::Date::now() / 1000.0,
+        &|| None,
+    );
+    let (fast, batch, reference) = (r[0], r[1], r[2]);
     to_js(&serde_json::json!({
         "evaluate_per_s": fast,
         "batch_per_s": batch,

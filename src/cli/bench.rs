@@ -25,43 +25,22 @@ const WINDOWS: usize = 8;
 
 /// Calls `f` (which does `per_call` evaluations) for at least `min_s` and returns the
 /// evaluations per second of one core: per CPU second of this thread where measurable, the
-/// best of [`WINDOWS`] windows. On a shared virtual machine one window can run a third slower
-/// than the next from work CPU-time accounting does not see (other guests, cache and memory
-/// traffic); the best window is the figure the code itself sets.
+/// best of [`WINDOWS`] windows ([`crate::timing::best_rates`] says why).
 fn rate(min_s: f64, per_call: usize, f: &mut dyn FnMut()) -> f64 {
     rates(min_s, &mut [(per_call, f)])[0]
 }
 
-/// [`rate`] of several calls, their windows taken in turn (call 1, call 2, ..., call 1, ...)
-/// over `min_s` in all, so a slow spell of the machine falls on all of them alike and their
-/// ratios hold.
+/// [`rate`] of several calls, their windows taken in turn over `min_s` in all.
 fn rates(min_s: f64, calls: &mut [(usize, &mut dyn FnMut())]) -> Vec<f64> {
-    for (_, f) in calls.iter_mut() {
-        f();
-    }
+    let start = Instant::now();
     let window_s = min_s / (WINDOWS * calls.len()) as f64;
-    let mut best = vec![0.0f64; calls.len()];
-    for _ in 0..WINDOWS {
-        for ((per_call, f), b) in calls.iter_mut().zip(&mut best) {
-            *b = b.max(window_rate(window_s, *per_call, *f));
-        }
-    }
-    best
-}
-
-/// One window of [`rate`].
-fn window_rate(min_s: f64, per_call: usize, f: &mut dyn FnMut()) -> f64 {
-    let (t, c) = (Instant::now(), thread_cpu_s());
-    let mut n = 0usize;
-    while t.elapsed().as_secs_f64() < min_s || n == 0 {
-        f();
-        n += per_call;
-    }
-    let secs = match (c, thread_cpu_s()) {
-        (Some(a), Some(b)) if b > a => b - a,
-        _ => t.elapsed().as_secs_f64(),
-    };
-    n as f64 / secs
+    crate::timing::best_rates(
+        WINDOWS,
+        window_s,
+        calls,
+        &|| start.elapsed().as_secs_f64(),
+        &thread_cpu_s,
+    )
 }
 
 fn verdict(ok: bool) -> &'static str {
@@ -212,28 +191,41 @@ pub fn reference_setup(setup: &Setup, factor: usize) -> Setup {
 
 /// The reference study of a case: read back from `dir` if an earlier run saved it there
 /// (same tag and factor), otherwise run and, with a `dir`, saved. The reference is the slow
-/// part, and it does not change while only the default search is being tuned.
+/// part, and it does not change while only the default search is being tuned. With
+/// `refresh` a saved reference runs again and each optimum keeps the better of the two
+/// ([`merged`]), so a better reference search can only make the references stricter, never lose a
+/// best allocation already found.
 fn reference_run(
     setup: &Setup,
     factor: usize,
     threads: usize,
     tag: &str,
     dir: Option<&std::path::Path>,
+    refresh: bool,
 ) -> Result<StudyReport, Failure> {
     let path = dir.map(|d| d.join(format!("{tag}-x{factor}.json")));
+    let mut saved = None;
     if let Some(p) = &path {
         if let Ok(text) = std::fs::read_to_string(p) {
             // A saved reference that no longer reads is an error, not a reason to spend
             // another half hour recomputing it silently.
-            return serde_json::from_str::<StudyReport>(&text).map_err(|e| {
+            let r = serde_json::from_str::<StudyReport>(&text).map_err(|e| {
                 Failure::Usage(format!(
                     "the saved reference {} does not read as a study report ({e}); delete it to recompute",
                     p.display()
                 ))
-            });
+            })?;
+            if !refresh {
+                return Ok(r);
+            }
+            saved = Some(r);
         }
     }
-    let r = trimmed(run_native(&reference_setup(setup, factor), threads)?);
+    let fresh = trimmed(run_native(&reference_setup(setup, factor), threads)?);
+    let r = match saved {
+        Some(old) => merged(old, fresh),
+        None => fresh,
+    };
     if let (Some(p), Ok(text)) = (&path, serde_json::to_string_pretty(&r)) {
         if let Some(d) = p.parent() {
             let _ = std::fs::create_dir_all(d);
@@ -243,6 +235,46 @@ fn reference_run(
         }
     }
     Ok(r)
+}
+
+/// Two reference reports of one case as one: each single-index optimum the better feasible
+/// one of the two (e0 with it), then each fused optimum the one with the lower U under that
+/// e0 (its `u` and `value` rated again). The rest of the report is `old`'s.
+fn merged(mut old: StudyReport, fresh: StudyReport) -> StudyReport {
+    let better = |a: &Option<crate::study::Optimum>, b: &Option<crate::study::Optimum>| match (a, b)
+    {
+        (Some(a), Some(b)) => crate::pso::better((b.value, b.violation), (a.value, a.violation)),
+        (None, Some(_)) => true,
+        _ => false,
+    };
+    for (j, single) in fresh.singles.into_iter().enumerate() {
+        if j < old.singles.len() && better(&old.singles[j], &single) {
+            old.singles[j] = single;
+        }
+    }
+    let e0: Option<[f64; 5]> = (0..5)
+        .map(|j| old.singles.get(j).and_then(|o| o.as_ref()).map(|o| o.pi[j]))
+        .collect::<Option<Vec<f64>>>()
+        .and_then(|v| v.try_into().ok());
+    old.e0 = e0.or(old.e0);
+    let e0 = old.e0.unwrap_or([f64::NAN; 5]);
+    for (mine, theirs, w) in [
+        (&mut old.equal, fresh.equal, old.weights_equal.w),
+        (&mut old.expert, fresh.expert, old.weights_expert.w),
+    ] {
+        let rated = |o: Option<crate::study::Optimum>| {
+            o.map(|mut o| {
+                let u = crate::objective::fused(&w, &e0, &o.pi);
+                o.u = Some(u);
+                o.value = u;
+                o
+            })
+        };
+        let a = rated(mine.take());
+        let b = rated(theirs);
+        *mine = if better(&a, &b) { b } else { a };
+    }
+    old
 }
 
 /// A reference report without what the comparison never reads (the convergence curves and
@@ -279,6 +311,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
     let mut factor = 20usize;
     let mut threads = threads_available();
     let mut only: Option<String> = None;
+    let mut refresh = false;
     let mut reference_dir: Option<std::path::PathBuf> = Some(REFERENCE_DIR.into());
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
@@ -291,6 +324,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             Long("threads") => threads = super::parse_threads(&p.value()?.string()?)?,
             Long("only") => only = Some(p.value()?.string()?),
             Long("reference-dir") => reference_dir = Some(p.value()?.string()?.into()),
+            Long("refresh") => refresh = true,
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
     }
@@ -311,7 +345,14 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             setup.design.mode = mode;
             let t = Instant::now();
             let study = run_native(&setup, threads)?;
-            let reference = reference_run(&setup, factor, threads, &tag, reference_dir.as_deref())?;
+            let reference = reference_run(
+                &setup,
+                factor,
+                threads,
+                &tag,
+                reference_dir.as_deref(),
+                refresh,
+            )?;
             let secs = t.elapsed().as_secs_f64();
             let (Some(e0), Some(e0_ref)) = (study.e0, reference.e0) else {
                 return Err(Failure::Usage("a study ended without e0".into()));

@@ -323,6 +323,10 @@ fn flags(command: &str) -> Vec<Flag> {
                 "--reference-dir DIR",
                 "with --optima: where the reference runs are read back from, and a missing one is saved after it runs; default the repository's tests/optima (tests/optima.rs checks that each still rates as saved)",
             ),
+            flag(
+                "--refresh",
+                "with --optima: run the reference searches again even where saved, and keep for each optimum the better of the saved and the new one",
+            ),
             flag("--threads N", format!("with --optima: worker threads, 1 to {MAX_THREADS}; default every core")),
         ],
         _ => Vec::new(),

@@ -261,8 +261,7 @@ const FUSED_RATED_STARTS: usize = 3;
 /// optima into another basin (`bench --optima`, docs/MODEL.md §7), so the study there stays
 /// as it was, bit for bit.
 fn rated_starts(setup: &Setup) -> bool {
-    setup.search.method == SearchMethod::Robust
-        && setup.design.bounds(&setup.vehicle).dimension() > crate::pso::AUTO_RESTARTS_MAX_VARIABLES
+    setup.search.method == SearchMethod::Robust && is_free(setup)
 }
 
 /// Most rated designs the study keeps for those starts (a default study rates about 40 000
@@ -325,6 +324,40 @@ fn first_pass_allowance(setup: &Setup) -> Option<usize> {
     })
 }
 
+/// Each single-index search's share of the first pass in free mode (more than 12 variables),
+/// PI1..PI5, in units of one search's share: PI2 takes 0.3 more, paid for by PI1 and PI4.
+/// That gives PI2's two restarts their full 100 generations (10 400 evaluations with the
+/// polish, instead of 71 generations in 8 142). Measured with `bench --optima` (docs/MODEL.md
+/// §7): e0_2's misses in free mode fell from Σ 4.57 % to Σ 2.15 %, while e0_1 and e0_4, whose
+/// restarts settle early, lost nothing (56 generations); in symmetric mode the same shift
+/// gained nothing, so there every share is 1. The shares sum to 5: the first pass costs what
+/// it did.
+const FREE_MODE_SHARES: [f64; 5] = [0.85, 1.3, 1.0, 0.85, 1.0];
+
+/// The smallest weight of [`single_allowance`] for a setup.
+fn smallest_share(setup: &Setup) -> f64 {
+    if is_free(setup) {
+        FREE_MODE_SHARES.iter().fold(1.0, |m, &w| m.min(w))
+    } else {
+        1.0
+    }
+}
+
+/// More than 12 design variables (free mode, or a vehicle with more wheels).
+fn is_free(setup: &Setup) -> bool {
+    setup.design.bounds(&setup.vehicle).dimension() > crate::pso::AUTO_RESTARTS_MAX_VARIABLES
+}
+
+/// Evaluations single-index search `r` may spend in the first pass (robust search only):
+/// one search's share, weighted by [`FREE_MODE_SHARES`] in free mode.
+fn single_allowance(setup: &Setup, r: usize) -> Option<usize> {
+    let free = is_free(setup);
+    first_pass_allowance(setup).map(|a| match FREE_MODE_SHARES.get(r) {
+        Some(&w) if free => (a as f64 * w) as usize,
+        _ => a,
+    })
+}
+
 /// The first-pass searches of a study: the five single-index, the two fused, and one per
 /// extra index.
 fn searches(setup: &Setup) -> usize {
@@ -333,7 +366,12 @@ fn searches(setup: &Setup) -> usize {
 
 /// Most evaluations the first-pass searches of a study can take before any repair (for an ETA).
 pub fn evaluations_at_most(setup: &Setup) -> usize {
-    searches(setup) * run_plan(setup, first_pass_allowance(setup)).most_evaluations()
+    let singles = (0..5).chain(FIRST_EXTRA..FIRST_EXTRA + setup.extra.indexes.len());
+    let fused = 2 * run_plan(setup, first_pass_allowance(setup)).most_evaluations();
+    fused
+        + singles
+            .map(|r| run_plan(setup, single_allowance(setup, r)).most_evaluations())
+            .sum::<usize>()
 }
 
 /// The swarms of search `r`'s round `round` from `start` (its structured starts), each with
@@ -420,7 +458,7 @@ pub fn single_index_swarms(setup: &Setup, index: usize) -> Result<Vec<(Swarm, us
     let base = setup
         .design
         .position(&setup.vehicle, &setup.design.baseline(&setup.vehicle));
-    restart_swarms(setup, index, &[base], 0, first_pass_allowance(setup))
+    restart_swarms(setup, index, &[base], 0, single_allowance(setup, index))
 }
 
 fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
@@ -625,7 +663,13 @@ impl StudyDriver {
                 history_before: Vec::new(),
             })
             .collect();
-        let allowance = first_pass_allowance(&d.setup);
+        // The smallest first-pass share must still hold one generation of every restart.
+        let allowance = d
+            .single_runs()
+            .into_iter()
+            .filter_map(|r| single_allowance(&d.setup, r))
+            .chain(first_pass_allowance(&d.setup))
+            .min();
         if let Some(a) = allowance {
             let plan = run_plan(&d.setup, None);
             let least = plan.restarts * plan.particles;
@@ -634,8 +678,8 @@ impl StudyDriver {
                 return Err(InputError::new(
                     "search.budget_evaluations",
                     format!(
-                        "is too small: each of the {n} searches gets {a} evaluations, fewer than one generation of every restart ({least}); allow at least {}",
-                        (n * least) as f64 / (1.0 - REPAIR_RESERVE_FRACTION)
+                        "is too small: the smallest share of the {n} first-pass searches is {a} evaluations, fewer than one generation of every restart ({least}); allow at least {}",
+                        ((n * least) as f64 / (1.0 - REPAIR_RESERVE_FRACTION) / smallest_share(&d.setup)).ceil() + 1.0
                     ),
                 ));
             }
@@ -643,7 +687,7 @@ impl StudyDriver {
         for r in d.single_runs() {
             let start = vec![d.baseline_pos.clone()];
             let goal = d.single_goal(r);
-            d.start_run(r, goal, &start, 0, allowance)?;
+            d.start_run(r, goal, &start, 0, single_allowance(&d.setup, r))?;
         }
         Ok(d)
     }
