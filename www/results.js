@@ -263,7 +263,7 @@ export class Results {
       "all",
       conv,
       h("h4", {}, "Each search's independent restarts"),
-      h("p", { class: "note" }, "One line per restart: its best value after each swarm generation, then after each polish step. Lines that end at the same height are restarts that agree."),
+      h("p", { class: "note" }, "One line per restart: its best value after each swarm generation, then after each polish step. Lines that end at the same height are restarts that agree. In free mode the PI2 search ranks a design by PI2 + 2 × its excess over the front-wheel rule (docs/MODEL.md §7), so its lines show that penalised value; its e0 is still the best feasible design it rated."),
       restarts,
     );
 

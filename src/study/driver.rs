@@ -328,7 +328,7 @@ fn first_pass_allowance(setup: &Setup) -> Option<usize> {
 /// PI1..PI5, in units of one search's share: PI2 takes 0.3 more, paid for by PI1 and PI4.
 /// That gives PI2's two restarts their full 100 generations (10 400 evaluations with the
 /// polish, instead of 71 generations in 8 142). Measured with `bench --optima` (docs/MODEL.md
-/// §7): e0_2's misses in free mode fell from Σ 4.57 % to Σ 2.15 %, while e0_1 and e0_4, whose
+/// §7): e0_2's misses in free mode fell from Σ 4.91 % to Σ 2.49 %, while e0_1 and e0_4, whose
 /// restarts settle early, lost nothing (56 generations); in symmetric mode the same shift
 /// gained nothing, so there every share is 1. The shares sum to 5: the first pass costs what
 /// it did.
