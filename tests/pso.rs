@@ -844,3 +844,61 @@ fn the_stall_guard_keeps_an_exploring_swarm_running() {
     assert!(s.inertia(49) > 0.5 * (s.inertia_start + s.inertia_end));
     assert!(guarded.has_stall_guard() && !plain.has_stall_guard());
 }
+
+/// The front-wheel rule in miniature: minimise `d1` subject to `d2 ≤ d1`, with
+/// `d1 = 1 + (x − 0.8)² + y²` and `d2 = 1 + (x − 0.2)² + (y − 0.1)²`. `d1`'s own minimum
+/// (0.8, 0) breaks the rule, so the optimum lies on the line `d1 = d2`, `y = 6x − 2.95`:
+/// minimising `(x − 0.8)² + y²` along it gives (0.5, 0.05), `d1 = 1.0925`, with the
+/// multiplier λ = 0.5 (`∇d1 + λ(∇d2 − ∇d1) = 0`: −0.6 + 1.2λ = 0). Returns the polish's
+/// final centre under `penalty` and the best feasible point it rated.
+fn travel_rule_polish(penalty: f64) -> (Vec<f64>, (f64, f64, Vec<f64>)) {
+    use trackride::pso::{penalised, PatternSearch};
+    let rate = |p: &[f64]| {
+        let d1 = 1.0 + (p[0] - 0.8).powi(2) + p[1].powi(2);
+        let d2 = 1.0 + (p[0] - 0.2).powi(2) + (p[1] - 0.1).powi(2);
+        (d1, (d2 - d1).max(0.0))
+    };
+    let bounds = Bounds::new(vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
+    let x0 = vec![0.3, 0.5];
+    let r0 = rate(&x0);
+    assert_eq!(r0.1, 0.0, "the start is feasible");
+    let (value, violation) = penalised(r0, Some(penalty));
+    let start = Candidate {
+        position: x0.clone(),
+        value,
+        violation,
+    };
+    let mut p = PatternSearch::new(bounds, start, 0.05, 1e-9, 20_000).unwrap();
+    let mut best = (r0.0, r0.1, x0);
+    while !p.is_done() {
+        let points = p.ask().to_vec();
+        let rated: Vec<(f64, f64)> = points.iter().map(|x| rate(x)).collect();
+        for (x, r) in points.iter().zip(&rated) {
+            if better(*r, (best.0, best.1)) {
+                best = (r.0, r.1, x.clone());
+            }
+        }
+        let ranked: Vec<(f64, f64)> = rated.iter().map(|&r| penalised(r, Some(penalty))).collect();
+        p.tell(&ranked).unwrap();
+    }
+    (p.best().position.clone(), best)
+}
+
+case! {
+    /// The exact penalty a free-mode PI2 search ranks by: with a weight above the multiplier
+    /// (2 > 0.5) the penalised minimum is the constrained one, and the best feasible design
+    /// is there; with a weight below it (0.25) the penalised minimum lies where the rule is
+    /// broken, at the minimum of 0.75·d1 + 0.25·d2, (0.65, 0.025).
+    fn an_exact_penalty_finds_the_constrained_minimum_and_a_weak_one_does_not() {
+        let (centre, (d1, violation, x)) = travel_rule_polish(2.0);
+        assert_eq!(violation, 0.0);
+        assert!((d1 - 1.0925).abs() < 1e-6, "d1 {d1} at {x:?}");
+        assert!((x[0] - 0.5).abs() < 1e-3 && (x[1] - 0.05).abs() < 1e-3, "{x:?}");
+        assert!((centre[0] - 0.5).abs() < 1e-3 && (centre[1] - 0.05).abs() < 1e-3, "{centre:?}");
+        let (weak, _) = travel_rule_polish(0.25);
+        assert!(
+            (weak[0] - 0.65).abs() < 1e-3 && (weak[1] - 0.025).abs() < 1e-3,
+            "a penalty below the multiplier ends at {weak:?}"
+        );
+    }
+}
