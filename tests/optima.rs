@@ -14,6 +14,7 @@ use trackride::vehicle::Allocation;
 
 #[macro_use]
 mod common;
+use common::rel;
 
 /// Every case `bench --optima` checks: four road/speed pairs, symmetric and free.
 const REFERENCES: [(&str, &str); 8] = [
@@ -48,58 +49,54 @@ const REFERENCES: [(&str, &str); 8] = [
     ),
 ];
 
-fn close(a: f64, b: f64, rel: f64) -> bool {
-    (a - b).abs() <= rel * a.abs().max(b.abs())
-}
-
 case! {
     fn every_saved_optimum_rates_as_saved() {
-    for (name, text) in REFERENCES {
-        let r: StudyReport = serde_json::from_str(text)
-            .unwrap_or_else(|e| panic!("{name} does not read as a report: {e}"));
-        let s = &r.setup;
-        let ev = Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).unwrap();
-        let optima: Vec<&Optimum> = r
-            .singles
-            .iter()
-            .chain([&r.equal, &r.expert])
-            .flatten()
-            .collect();
-        assert_eq!(optima.len(), 7, "{name}: seven optima");
-        let allocs: Vec<Allocation> = optima
-            .iter()
-            .map(|o| Allocation {
-                ks_n_per_m: o.ks.clone(),
-                cs_ns_per_m: o.cs.clone(),
-            })
-            .collect();
-        for (o, got) in optima.iter().zip(ev.evaluate_batch(&allocs)) {
-            let got = got.unwrap();
-            for j in 0..5 {
-                // The steady evaluator's own tolerance against its reference sum (maxima 1e-9).
-                assert!(
-                    close(got.pi[j], o.pi[j], 1e-9),
-                    "{name} {:?}: PI{} {} now, {} saved",
-                    o.name,
-                    j + 1,
-                    got.pi[j],
-                    o.pi[j]
-                );
+        for (name, text) in REFERENCES {
+            let r: StudyReport = serde_json::from_str(text)
+                .unwrap_or_else(|e| panic!("{name} does not read as a report: {e}"));
+            let s = &r.setup;
+            let ev = Evaluator::new(&s.vehicle, &s.conditions, &s.constraints).unwrap();
+            let optima: Vec<&Optimum> = r
+                .singles
+                .iter()
+                .chain([&r.equal, &r.expert])
+                .flatten()
+                .collect();
+            assert_eq!(optima.len(), 7, "{name}: seven optima");
+            let allocs: Vec<Allocation> = optima
+                .iter()
+                .map(|o| Allocation {
+                    ks_n_per_m: o.ks.clone(),
+                    cs_ns_per_m: o.cs.clone(),
+                })
+                .collect();
+            for (o, got) in optima.iter().zip(ev.evaluate_batch(&allocs)) {
+                let got = got.unwrap();
+                for j in 0..5 {
+                    // The steady evaluator's own tolerance against its reference sum (maxima 1e-9).
+                    assert!(
+                        rel(got.pi[j], o.pi[j]) <= 1e-9,
+                        "{name} {:?}: PI{} {} now, {} saved",
+                        o.name,
+                        j + 1,
+                        got.pi[j],
+                        o.pi[j]
+                    );
+                }
+                assert_eq!(got.violation, 0.0, "{name} {:?} is feasible", o.name);
+                assert!(o.violation == 0.0);
             }
-            assert_eq!(got.violation, 0.0, "{name} {:?} is feasible", o.name);
-            assert!(o.violation == 0.0);
-        }
-        // e0 is the single-index optima's own index, and each fused U is the fused objective
-        // of its indexes under that e0: the report is consistent with itself.
-        let e0 = r.e0.unwrap();
-        for (j, (e, single)) in e0.iter().zip(&r.singles).enumerate() {
-            assert_eq!(*e, single.as_ref().unwrap().pi[j], "{name}: e0_{}", j + 1);
-        }
-        for (o, w) in [(&r.equal, r.weights_equal.w), (&r.expert, r.weights_expert.w)] {
-            let o = o.as_ref().unwrap();
-            let u = fused(&w, &e0, &o.pi);
-            assert!(close(u, o.u.unwrap(), 1e-12), "{name} {:?}: U {u} vs {:?}", o.name, o.u);
+            // e0 is the single-index optima's own index, and each fused U is the fused objective
+            // of its indexes under that e0: the report is consistent with itself.
+            let e0 = r.e0.unwrap();
+            for (j, (e, single)) in e0.iter().zip(&r.singles).enumerate() {
+                assert_eq!(*e, single.as_ref().unwrap().pi[j], "{name}: e0_{}", j + 1);
+            }
+            for (o, w) in [(&r.equal, r.weights_equal.w), (&r.expert, r.weights_expert.w)] {
+                let o = o.as_ref().unwrap();
+                let u = fused(&w, &e0, &o.pi);
+                assert!(rel(u, o.u.unwrap()) <= 1e-12, "{name} {:?}: U {u} vs {:?}", o.name, o.u);
+            }
         }
     }
-}
 }
