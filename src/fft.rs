@@ -216,22 +216,71 @@ impl Synthesis {
                 block.fill(0.0);
             }
         }
+        // The stages left after the skipped ones. An odd count takes one stage alone; the
+        // rest go two to a pass over the buffer: the pass holds the four rows two stages
+        // combine and applies each row's two butterflies in the stage order, so every row
+        // sees the very operations of one stage at a time, with half the memory traffic.
         let mut len = len0 * 2;
-        while len <= n {
-            let half = len / 2;
-            let step = n / len;
-            for block in out.chunks_exact_mut(len * ROW) {
-                let (lo, hi) = block.split_at_mut(half * ROW);
-                for (k, (a, b)) in lo
-                    .chunks_exact_mut(ROW)
-                    .zip(hi.chunks_exact_mut(ROW))
-                    .enumerate()
-                {
-                    let w = self.twiddle[k * step];
-                    butterfly(a, b, w.re, w.im);
-                }
-            }
+        if len <= n && (n / len0).trailing_zeros() % 2 == 1 {
+            self.stage_lanes(len, out);
             len *= 2;
+        }
+        while len * 2 <= n {
+            self.two_stages_lanes(len, out);
+            len *= 4;
+        }
+    }
+
+    /// The radix-2 stage that combines blocks of `len / 2` into blocks of `len`, on every lane.
+    #[inline(always)]
+    fn stage_lanes(&self, len: usize, out: &mut [f64]) {
+        const ROW: usize = 2 * LANES;
+        let (half, step) = (len / 2, self.n / len);
+        for block in out.chunks_exact_mut(len * ROW) {
+            let (lo, hi) = block.split_at_mut(half * ROW);
+            for (k, (a, b)) in lo
+                .chunks_exact_mut(ROW)
+                .zip(hi.chunks_exact_mut(ROW))
+                .enumerate()
+            {
+                let w = self.twiddle[k * step];
+                butterfly(a, b, w.re, w.im);
+            }
+        }
+    }
+
+    /// The stages of `len` and `2 len` in one pass: for each `k` below `q = len / 2`, rows
+    /// `k, k + q, k + 2q, k + 3q` of a block of `2 len` take the first stage's butterflies
+    /// (`k` with `k + q`, `k + 2q` with `k + 3q`, twiddle `k n/len`), then the second's (`k`
+    /// with `k + 2q`, twiddle `k n/2len`; `k + q` with `k + 3q`, twiddle `(k + q) n/2len`).
+    #[inline(always)]
+    fn two_stages_lanes(&self, len: usize, out: &mut [f64]) {
+        const ROW: usize = 2 * LANES;
+        let q = len / 2;
+        let (step_a, step_b) = (self.n / len, self.n / (2 * len));
+        for block in out.chunks_exact_mut(2 * len * ROW) {
+            let (first, second) = block.split_at_mut(len * ROW);
+            let (q0, q1) = first.split_at_mut(q * ROW);
+            let (q2, q3) = second.split_at_mut(q * ROW);
+            let rows = q0
+                .chunks_exact_mut(ROW)
+                .zip(q1.chunks_exact_mut(ROW))
+                .zip(q2.chunks_exact_mut(ROW).zip(q3.chunks_exact_mut(ROW)));
+            for (k, ((s0, s1), (s2, s3))) in rows.enumerate() {
+                let load = |s: &[f64]| -> [f64; ROW] { std::array::from_fn(|i| s[i]) };
+                let (mut r0, mut r1, mut r2, mut r3) = (load(s0), load(s1), load(s2), load(s3));
+                let wa = self.twiddle[k * step_a];
+                butterfly(&mut r0, &mut r1, wa.re, wa.im);
+                butterfly(&mut r2, &mut r3, wa.re, wa.im);
+                let wb = self.twiddle[k * step_b];
+                butterfly(&mut r0, &mut r2, wb.re, wb.im);
+                let wb = self.twiddle[(k + q) * step_b];
+                butterfly(&mut r1, &mut r3, wb.re, wb.im);
+                s0.copy_from_slice(&r0);
+                s1.copy_from_slice(&r1);
+                s2.copy_from_slice(&r2);
+                s3.copy_from_slice(&r3);
+            }
         }
     }
 }

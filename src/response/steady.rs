@@ -646,10 +646,8 @@ pub struct Workspace {
     /// Per wheel: `conj(d)/|d|²`, the wheel diagonal's inverse, for the block of harmonics
     /// in hand, `[re; LANES] [im; LANES]`.
     inv: Vec<[f64; 2 * LANES]>,
-    /// One group's window samples, rows of `[y; LANES]`.
-    window: Vec<f64>,
-    /// Window rows where some lane stands above its floor.
-    tall: Vec<u32>,
+    /// One group's window scan.
+    scan: WindowScratch,
     /// The objective-only evaluation's periodic signals of the groups after the first.
     rest: Vec<f64>,
 }
@@ -669,6 +667,21 @@ impl Workspace {
             }
         }
     }
+}
+
+/// Rows of the window a block of [`WindowScratch::block_max`] covers.
+const BLOCK_ROWS: usize = 16;
+
+/// Scratch of one lane group's window scan.
+#[derive(Debug, Default)]
+struct WindowScratch {
+    /// The window samples, rows of `[y; LANES]`.
+    samples: Vec<f64>,
+    /// Each lane's largest |y| over each block of [`BLOCK_ROWS`] rows: a block where no lane
+    /// reaches its floor holds no candidate, so the search for candidates skips it unread.
+    block_max: Vec<[f64; LANES]>,
+    /// Window rows where some lane stands above its floor.
+    tall: Vec<u32>,
 }
 
 /// Runs `f` in this thread's workspace, so repeated calls neither allocate nor zero their
@@ -762,7 +775,7 @@ impl SteadyPlan {
             let coef = &ws.coef[g * nh * ROW..(g + 1) * nh * ROW];
             self.fft.run_lanes(coef, nh, &mut ws.periodic);
             let lanes = LANES.min(nw - g * LANES);
-            let scan = self.scan_group(&ws.periodic, &mut ws.window, &mut ws.tall, travel_limit_m);
+            let scan = self.scan_group(&ws.periodic, &mut ws.scan, travel_limit_m);
             for (l, sc) in scan.into_iter().take(lanes).enumerate() {
                 let hits = sc.hits;
                 let (max, count) = self.settle_lane(coef, l, sc);
@@ -839,7 +852,7 @@ impl SteadyPlan {
         ws.periodic.resize(m * ROW, 0.0);
         self.fft
             .run_lanes(&ws.coef[..group_len], nh, &mut ws.periodic);
-        let scan = self.scan_group(&ws.periodic, &mut ws.window, &mut ws.tall, travel_limit_m);
+        let scan = self.scan_group(&ws.periodic, &mut ws.scan, travel_limit_m);
         let mut first: [Option<Scan>; LANES] = scan.map(Some);
         for musts in [true, false] {
             for (l, sc) in first.iter_mut().enumerate().take(LANES.min(nw)) {
@@ -891,7 +904,7 @@ impl SteadyPlan {
                     out[LANES + p] = ws.rest[at + LANES + l];
                 }
             }
-            let scan = self.scan_group(&ws.periodic, &mut ws.window, &mut ws.tall, travel_limit_m);
+            let scan = self.scan_group(&ws.periodic, &mut ws.scan, travel_limit_m);
             for (&slot, sc) in pack.iter().zip(scan) {
                 let (g, l) = (slot / LANES, slot % LANES);
                 let i = self.objective_wheel[slot];
@@ -1035,22 +1048,21 @@ impl SteadyPlan {
 
     /// Scans the window for one lane group's periodic signals: per lane, the candidate peaks
     /// above the floor, the largest |y| on the grid, the largest |S|² over a period and the
-    /// travel-limit excursions. `window` is scratch for the group's window samples.
+    /// travel-limit excursions. `scratch` holds the group's window samples and their block maxima.
     fn scan_group(
         &self,
         periodic: &[f64],
-        window: &mut Vec<f64>,
-        tall: &mut Vec<u32>,
+        scratch: &mut WindowScratch,
         limit: Option<f64>,
     ) -> [Scan; LANES] {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { self.scan_group_avx2(periodic, window, tall, limit) };
+                return unsafe { self.scan_group_avx2(periodic, scratch, limit) };
             }
         }
-        self.scan_group_body(periodic, window, tall, limit)
+        self.scan_group_body(periodic, scratch, limit)
     }
 
     /// [`SteadyPlan::scan_group`] compiled for AVX2: the same operations per lane.
@@ -1059,35 +1071,36 @@ impl SteadyPlan {
     fn scan_group_avx2(
         &self,
         periodic: &[f64],
-        window: &mut Vec<f64>,
-        tall: &mut Vec<u32>,
+        scratch: &mut WindowScratch,
         limit: Option<f64>,
     ) -> [Scan; LANES] {
-        self.scan_group_body(periodic, window, tall, limit)
+        self.scan_group_body(periodic, scratch, limit)
     }
 
     #[inline(always)]
     fn scan_group_body(
         &self,
         periodic: &[f64],
-        window: &mut Vec<f64>,
-        tall: &mut Vec<u32>,
+        scratch: &mut WindowScratch,
         limit: Option<f64>,
     ) -> [Scan; LANES] {
         let m = self.samples;
         let len = self.carrier.len();
         let max_abs2 = periodic_max_abs2_body(periodic);
-        // The window is whole periods from grid index `first`: walk the periodic rows in
-        // runs, without a wrap test per sample.
         // Every entry is written below; only growth zero-fills.
-        window.resize(len * LANES, 0.0);
+        scratch.samples.resize(len * LANES, 0.0);
+        scratch
+            .block_max
+            .resize(len.div_ceil(BLOCK_ROWS), [0.0; LANES]);
         let max = window_pass(
             periodic,
             &self.carrier,
             self.first % m,
             m,
-            &mut window[..len * LANES],
+            &mut scratch.samples[..len * LANES],
+            &mut scratch.block_max,
         );
+        let window = &scratch.samples[..len * LANES];
         let [before, after] = self.outside.map(|(c, i)| -> [f64; LANES] {
             let r = &periodic[i * ROW..(i + 1) * ROW];
             std::array::from_fn(|l| c.re * r[LANES + l] + c.im * r[l])
@@ -1103,16 +1116,24 @@ impl SteadyPlan {
         });
         let at = |j: usize| -> &[f64] { &window[j * LANES..(j + 1) * LANES] };
         // The rows where any lane stands above its floor, gathered without a branch (which
-        // would be taken at random), then examined one by one.
+        // would be taken at random) in the blocks that hold one, then examined one by one.
+        let tall = &mut scratch.tall;
         tall.resize(len, 0);
         let mut count = 0;
-        for (j, y) in window.chunks_exact(LANES).enumerate() {
-            let mut any = false;
-            for l in 0..LANES {
-                any |= y[l].abs() > floor[l];
+        for (b, bm) in scratch.block_max.iter().enumerate() {
+            if (0..LANES).all(|l| bm[l] <= floor[l]) {
+                continue;
             }
-            tall[count] = j as u32;
-            count += any as usize;
+            let rows = b * BLOCK_ROWS..((b + 1) * BLOCK_ROWS).min(len);
+            for j in rows {
+                let y = at(j);
+                let mut any = false;
+                for l in 0..LANES {
+                    any |= y[l].abs() > floor[l];
+                }
+                tall[count] = j as u32;
+                count += any as usize;
+            }
         }
         for &j in &tall[..count] {
             let j = j as usize;
@@ -1177,21 +1198,23 @@ fn periodic_max_abs2_body(periodic: &[f64]) -> [f64; LANES] {
 /// Forms a lane group's window samples `y = Im(carrier · S)` into `window` (rows of
 /// `[y; LANES]`) and returns each lane's largest |y|. The window is whole periods from grid
 /// index `start`: the periodic rows are walked in runs, without a wrap test per sample.
+/// `block_max` receives each lane's largest |y| over each block of [`BLOCK_ROWS`] rows.
 fn window_pass(
     periodic: &[f64],
     carrier: &[Complex64],
     start: usize,
     m: usize,
     window: &mut [f64],
+    block_max: &mut [[f64; LANES]],
 ) -> [f64; LANES] {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { window_pass_avx2(periodic, carrier, start, m, window) };
+            return unsafe { window_pass_avx2(periodic, carrier, start, m, window, block_max) };
         }
     }
-    window_pass_body(periodic, carrier, start, m, window)
+    window_pass_body(periodic, carrier, start, m, window, block_max)
 }
 
 /// [`window_pass`] compiled for AVX2: the same operations per lane, so the same bits.
@@ -1203,8 +1226,9 @@ fn window_pass_avx2(
     start: usize,
     m: usize,
     window: &mut [f64],
+    block_max: &mut [[f64; LANES]],
 ) -> [f64; LANES] {
-    window_pass_body(periodic, carrier, start, m, window)
+    window_pass_body(periodic, carrier, start, m, window, block_max)
 }
 
 #[inline(always)]
@@ -1214,23 +1238,38 @@ fn window_pass_body(
     start: usize,
     m: usize,
     window: &mut [f64],
+    block_max: &mut [[f64; LANES]],
 ) -> [f64; LANES] {
     let len = carrier.len();
     let mut max = [0.0f64; LANES];
-    let mut j = 0;
+    let (mut j, mut from) = (0, start);
+    // Runs end at a block's end or at the period's end, whichever comes first.
     while j < len {
-        let from = if j == 0 { start } else { 0 };
-        let run = (m - from).min(len - j);
+        let b = j / BLOCK_ROWS;
+        let run = ((b + 1) * BLOCK_ROWS).min(len).min(j + m - from) - j;
         let rows = periodic[from * ROW..(from + run) * ROW].chunks_exact(ROW);
         let out = window[j * LANES..(j + run) * LANES].chunks_exact_mut(LANES);
+        let bm = &mut block_max[b];
+        if j % BLOCK_ROWS == 0 {
+            *bm = [0.0; LANES];
+        }
         for ((r, c), y) in rows.zip(&carrier[j..j + run]).zip(out) {
             for l in 0..LANES {
                 let v = c.re * r[LANES + l] + c.im * r[l];
                 y[l] = v;
-                max[l] = if v.abs() > max[l] { v.abs() } else { max[l] };
+                bm[l] = if v.abs() > bm[l] { v.abs() } else { bm[l] };
             }
         }
         j += run;
+        from += run;
+        if from == m {
+            from = 0;
+        }
+    }
+    for bm in block_max.iter() {
+        for l in 0..LANES {
+            max[l] = if bm[l] > max[l] { bm[l] } else { max[l] };
+        }
     }
     max
 }
