@@ -164,6 +164,9 @@ impl Synthesis {
 /// once, each lane through the very operations [`Synthesis::run`] applies to one signal.
 pub const LANES: usize = 4;
 
+/// One row of the lane layout: `[re; LANES]` then `[im; LANES]`.
+const ROW: usize = 2 * LANES;
+
 impl Synthesis {
     /// Transforms [`LANES`] signals at once, for a power-of-two size. `coef` holds the inputs
     /// that may be nonzero, `nonzero` rows of `[re; LANES]` then `[im; LANES]` (row k is
@@ -197,7 +200,6 @@ impl Synthesis {
 
     #[inline(always)]
     fn run_lanes_body(&self, coef: &[f64], nonzero: usize, out: &mut [f64]) {
-        const ROW: usize = 2 * LANES;
         let n = self.n;
         debug_assert!(self.bitrev.len() == n && out.len() == n * ROW);
         debug_assert!(coef.len() >= nonzero * ROW);
@@ -234,7 +236,6 @@ impl Synthesis {
     /// The radix-2 stage that combines blocks of `len / 2` into blocks of `len`, on every lane.
     #[inline(always)]
     fn stage_lanes(&self, len: usize, out: &mut [f64]) {
-        const ROW: usize = 2 * LANES;
         let (half, step) = (len / 2, self.n / len);
         for block in out.chunks_exact_mut(len * ROW) {
             let (lo, hi) = block.split_at_mut(half * ROW);
@@ -244,7 +245,12 @@ impl Synthesis {
                 .enumerate()
             {
                 let w = self.twiddle[k * step];
-                butterfly(a, b, w.re, w.im);
+                for part in 0..Row::PARTS {
+                    let (mut ra, mut rb) = (Row::load(a, part), Row::load(b, part));
+                    Row::butterfly(&mut ra, &mut rb, w);
+                    ra.store(a, part);
+                    rb.store(b, part);
+                }
             }
         }
     }
@@ -255,7 +261,6 @@ impl Synthesis {
     /// with `k + 2q`, twiddle `k n/2len`; `k + q` with `k + 3q`, twiddle `(k + q) n/2len`).
     #[inline(always)]
     fn two_stages_lanes(&self, len: usize, out: &mut [f64]) {
-        const ROW: usize = 2 * LANES;
         let q = len / 2;
         let (step_a, step_b) = (self.n / len, self.n / (2 * len));
         for block in out.chunks_exact_mut(2 * len * ROW) {
@@ -267,79 +272,110 @@ impl Synthesis {
                 .zip(q1.chunks_exact_mut(ROW))
                 .zip(q2.chunks_exact_mut(ROW).zip(q3.chunks_exact_mut(ROW)));
             for (k, ((s0, s1), (s2, s3))) in rows.enumerate() {
-                let load = |s: &[f64]| -> [f64; ROW] { std::array::from_fn(|i| s[i]) };
-                let (mut r0, mut r1, mut r2, mut r3) = (load(s0), load(s1), load(s2), load(s3));
                 let wa = self.twiddle[k * step_a];
-                butterfly(&mut r0, &mut r1, wa.re, wa.im);
-                butterfly(&mut r2, &mut r3, wa.re, wa.im);
-                let wb = self.twiddle[k * step_b];
-                butterfly(&mut r0, &mut r2, wb.re, wb.im);
-                let wb = self.twiddle[(k + q) * step_b];
-                butterfly(&mut r1, &mut r3, wb.re, wb.im);
-                s0.copy_from_slice(&r0);
-                s1.copy_from_slice(&r1);
-                s2.copy_from_slice(&r2);
-                s3.copy_from_slice(&r3);
+                let (wb0, wb1) = (self.twiddle[k * step_b], self.twiddle[(k + q) * step_b]);
+                for part in 0..Row::PARTS {
+                    let (mut r0, mut r1) = (Row::load(s0, part), Row::load(s1, part));
+                    let (mut r2, mut r3) = (Row::load(s2, part), Row::load(s3, part));
+                    Row::butterfly(&mut r0, &mut r1, wa);
+                    Row::butterfly(&mut r2, &mut r3, wa);
+                    Row::butterfly(&mut r0, &mut r2, wb0);
+                    Row::butterfly(&mut r1, &mut r3, wb1);
+                    r0.store(s0, part);
+                    r1.store(s1, part);
+                    r2.store(s2, part);
+                    r3.store(s3, part);
+                }
             }
         }
     }
 }
 
-/// `a, b ← a + b w, a − b w` on every lane, with `b w` formed as `num_complex` forms it.
-#[inline(always)]
-fn butterfly(a: &mut [f64], b: &mut [f64], wr: f64, wi: f64) {
-    #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
-    {
-        butterfly_simd128(a, b, wr, wi)
+/// Values of one row of the lane layout, `[re; LANES]` then `[im; LANES]`, or of a part of
+/// its lanes, as the passes hold them between their loads and their stores. Natively the
+/// whole row, an array LLVM vectorises (two AVX2 registers); in wasm `simd128` (where LLVM
+/// leaves the portable loop scalar) two lanes at a time, a vector of their real parts and
+/// one of their imaginary parts, so that the four rows of a two-stage pass fit in the 16
+/// vector registers V8 has on x86-64 without spilling.
+#[derive(Clone, Copy)]
+struct Row(
+    #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))] [core::arch::wasm32::v128; 2],
+    #[cfg(not(all(target_arch = "wasm32", target_feature = "simd128")))] [f64; ROW],
+);
+
+#[cfg(not(all(target_arch = "wasm32", target_feature = "simd128")))]
+impl Row {
+    /// Parts a row is handled in.
+    const PARTS: usize = 1;
+
+    #[inline(always)]
+    fn load(s: &[f64], _part: usize) -> Row {
+        Row(std::array::from_fn(|i| s[i]))
     }
-    #[cfg(not(all(target_arch = "wasm32", target_feature = "simd128")))]
-    {
-        butterfly_lanes(a, b, wr, wi)
+
+    #[inline(always)]
+    fn store(self, s: &mut [f64], _part: usize) {
+        s[..ROW].copy_from_slice(&self.0);
+    }
+
+    /// `a, b ← a + b w, a − b w` on every lane, with `b w` formed as `num_complex` forms it.
+    #[inline(always)]
+    fn butterfly(a: &mut Row, b: &mut Row, w: Complex64) {
+        let (ar, ai) = a.0.split_at_mut(LANES);
+        let (br, bi) = b.0.split_at_mut(LANES);
+        for l in 0..LANES {
+            let (xr, xi) = (br[l], bi[l]);
+            let tr = xr * w.re - xi * w.im;
+            let ti = xr * w.im + xi * w.re;
+            let (pr, pi) = (ar[l], ai[l]);
+            ar[l] = pr + tr;
+            ai[l] = pi + ti;
+            br[l] = pr - tr;
+            bi[l] = pi - ti;
+        }
     }
 }
 
-/// [`butterfly`] in wasm `simd128`, two lanes to a vector: LLVM leaves the portable loop
-/// scalar on wasm. Each f64x2 multiply, add and subtract is the scalar IEEE operation lane by
-/// lane, in the order of [`butterfly_lanes`], so the bits are the same.
+/// [`Row`] in wasm `simd128`: part `h` is lanes `2h, 2h + 1`. Each f64x2 multiply, add and
+/// subtract is the scalar IEEE operation lane by lane, in the native loop's order, so the bits
+/// are the same.
 #[cfg(all(target_arch = "wasm32", target_feature = "simd128"))]
-#[inline(always)]
-fn butterfly_simd128(a: &mut [f64], b: &mut [f64], wr: f64, wi: f64) {
-    use core::arch::wasm32::{f64x2, f64x2_add, f64x2_extract_lane, f64x2_mul, f64x2_splat};
-    use core::arch::wasm32::{f64x2_sub, v128};
-    assert!(a.len() >= 2 * LANES && b.len() >= 2 * LANES);
-    let load = |s: &[f64], i: usize| -> v128 { f64x2(s[i], s[i + 1]) };
-    let store = |s: &mut [f64], i: usize, v: v128| {
-        s[i] = f64x2_extract_lane::<0>(v);
-        s[i + 1] = f64x2_extract_lane::<1>(v);
-    };
-    let (w_re, w_im) = (f64x2_splat(wr), f64x2_splat(wi));
-    for h in (0..LANES).step_by(2) {
-        let (xr, xi) = (load(b, h), load(b, LANES + h));
+impl Row {
+    const PARTS: usize = LANES / 2;
+
+    #[inline(always)]
+    fn load(s: &[f64], part: usize) -> Row {
+        use core::arch::wasm32::v128_load;
+        assert!(s.len() >= ROW && part < Self::PARTS);
+        // SAFETY: both loads lie within the row, checked above; wasm loads need no alignment.
+        unsafe {
+            let p = s.as_ptr().add(2 * part);
+            Row([v128_load(p.cast()), v128_load(p.add(LANES).cast())])
+        }
+    }
+
+    #[inline(always)]
+    fn store(self, s: &mut [f64], part: usize) {
+        use core::arch::wasm32::v128_store;
+        assert!(s.len() >= ROW && part < Self::PARTS);
+        // SAFETY: both stores lie within the row, checked above; wasm stores need no alignment.
+        unsafe {
+            let p = s.as_mut_ptr().add(2 * part);
+            v128_store(p.cast(), self.0[0]);
+            v128_store(p.add(LANES).cast(), self.0[1]);
+        }
+    }
+
+    #[inline(always)]
+    fn butterfly(a: &mut Row, b: &mut Row, w: Complex64) {
+        use core::arch::wasm32::{f64x2_add, f64x2_mul, f64x2_splat, f64x2_sub};
+        let (w_re, w_im) = (f64x2_splat(w.re), f64x2_splat(w.im));
+        let [xr, xi] = b.0;
         let tr = f64x2_sub(f64x2_mul(xr, w_re), f64x2_mul(xi, w_im));
         let ti = f64x2_add(f64x2_mul(xr, w_im), f64x2_mul(xi, w_re));
-        let (pr, pi) = (load(a, h), load(a, LANES + h));
-        store(a, h, f64x2_add(pr, tr));
-        store(a, LANES + h, f64x2_add(pi, ti));
-        store(b, h, f64x2_sub(pr, tr));
-        store(b, LANES + h, f64x2_sub(pi, ti));
-    }
-}
-
-/// [`butterfly`] as a plain loop over the lanes, which LLVM vectorises natively.
-#[cfg(not(all(target_arch = "wasm32", target_feature = "simd128")))]
-#[inline(always)]
-fn butterfly_lanes(a: &mut [f64], b: &mut [f64], wr: f64, wi: f64) {
-    let (ar, ai) = a.split_at_mut(LANES);
-    let (br, bi) = b.split_at_mut(LANES);
-    for l in 0..LANES {
-        let (xr, xi) = (br[l], bi[l]);
-        let tr = xr * wr - xi * wi;
-        let ti = xr * wi + xi * wr;
-        let (pr, pi) = (ar[l], ai[l]);
-        ar[l] = pr + tr;
-        ai[l] = pi + ti;
-        br[l] = pr - tr;
-        bi[l] = pi - ti;
+        let [pr, pi] = a.0;
+        a.0 = [f64x2_add(pr, tr), f64x2_add(pi, ti)];
+        b.0 = [f64x2_sub(pr, tr), f64x2_sub(pi, ti)];
     }
 }
 
