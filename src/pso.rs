@@ -270,7 +270,7 @@ pub const TRAVEL_PENALTY: f64 = 2.0;
 /// Measured over 8 free-mode problems (4 roads, 2 seeds): e0_2 lower on 7, by 0.48 % on
 /// average (docs/MODEL.md §7); in symmetric mode it gained nothing, so it is left off there.
 pub fn travel_penalty(index: usize, variables: usize) -> Option<f64> {
-    (index == 1 && variables > AUTO_RESTARTS_MAX_VARIABLES).then_some(TRAVEL_PENALTY)
+    (index == 1 && is_large_design(variables)).then_some(TRAVEL_PENALTY)
 }
 
 /// A rating `(value, violation)` as a search ranks it: as it is, or with `penalty` the
@@ -653,6 +653,13 @@ impl SearchMethod {
 /// Largest design (variables) that gets three restarts by default; larger ones get two.
 pub const AUTO_RESTARTS_MAX_VARIABLES: usize = 12;
 
+/// Whether a design of `variables` is a large one (more than [`AUTO_RESTARTS_MAX_VARIABLES`]:
+/// free mode on Table 5, 24 variables). A large design gets two restarts by default, PI2's
+/// exact penalty ([`travel_penalty`]) and the study's free-mode budget shares.
+pub fn is_large_design(variables: usize) -> bool {
+    variables > AUTO_RESTARTS_MAX_VARIABLES
+}
+
 /// Evaluations the default study may spend in all (search + polish + repair, all runs).
 pub const DEFAULT_STUDY_BUDGET: usize = 60_000;
 
@@ -743,7 +750,7 @@ impl SearchSettings {
     /// dimensions, and fewer in 12 (`bench --optima`, docs/MODEL.md §7).
     pub fn restarts_for(&self, variables: usize) -> usize {
         match self.restarts {
-            0 if variables > AUTO_RESTARTS_MAX_VARIABLES => 2,
+            0 if is_large_design(variables) => 2,
             0 => 3,
             r => r,
         }

@@ -738,8 +738,10 @@ impl SteadyPlan {
     /// Where the time goes, and what changed: the allocation-independent terms of each
     /// harmonic are precomputed; each wheel's diagonal is inverted once (one real division)
     /// instead of dividing three times; the wheel signals are synthesised [`LANES`] at a time
-    /// by [`Synthesis::run_lanes`] (which also skips the butterflies of the zero inputs);
-    /// the window is scanned for every lane of a group at once, without storing it.
+    /// by [`Synthesis::run_lanes`] (which skips the butterflies of the zero inputs and runs
+    /// two radix-2 stages per pass over the buffer); the window is scanned for every lane of
+    /// a group at once, and the search for candidate peaks reads only the blocks of the
+    /// window where some lane reaches its floor.
     pub fn evaluate(&self, alloc: &Allocation, travel_limit_m: Option<f64>) -> Summary {
         with_scratch(|ws| self.evaluate_in(ws, alloc, travel_limit_m).0)
     }

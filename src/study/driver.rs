@@ -343,9 +343,9 @@ fn smallest_share(setup: &Setup) -> f64 {
     }
 }
 
-/// More than 12 design variables (free mode, or a vehicle with more wheels).
+/// A large design ([`crate::pso::is_large_design`]: free mode, or a vehicle with more wheels).
 fn is_free(setup: &Setup) -> bool {
-    setup.design.bounds(&setup.vehicle).dimension() > crate::pso::AUTO_RESTARTS_MAX_VARIABLES
+    crate::pso::is_large_design(setup.design.bounds(&setup.vehicle).dimension())
 }
 
 /// Evaluations single-index search `r` may spend in the first pass (robust search only):
