@@ -5,6 +5,14 @@
 fn main() -> std::process::ExitCode {
     use std::process::ExitCode;
     use trackride::cli;
+    // A reader that stops early (`trackride bench | head`) closes the pipe. Rust ignores
+    // SIGPIPE, so the next print would panic; the default action ends the process quietly,
+    // as any Unix filter ends.
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default action, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let args: Vec<String> = std::env::args().skip(1).collect();
     match cli::run(&args) {
         Ok(()) => ExitCode::SUCCESS,

@@ -446,3 +446,21 @@ fn study_csv_writes_table3_allocation_and_sweep_with_the_reports_bits() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_reader_that_closes_the_pipe_early_ends_the_cli_quietly_not_with_a_panic() {
+    use std::process::{Command, Stdio};
+    // The read end closes as soon as the child is running, before its `main` prints (as
+    // `trackride help | head -0` does): its first write then meets a closed pipe.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_trackride"))
+        .arg("help")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the trackride binary runs");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(out.status.code(), Some(101), "{err}");
+}
