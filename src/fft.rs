@@ -457,6 +457,10 @@ mod tests {
             (1024, 200),
             (1024, 1),
             (256, 65),
+            (32, 17),
+            (2, 2),
+            (4, 3),
+            (16, 5),
         ] {
             let plan = Synthesis::new(n);
             let x = |l: usize, k: usize| {
