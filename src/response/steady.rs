@@ -1547,6 +1547,26 @@ mod tests {
                     b[2 * r + 1][l] = entry(seed + 1000, r, true);
                 }
             }
+            if trial % 3 == 1 {
+                // First columns in every order of size, so a lane's pivot moves to row 1 and
+                // then on to row 2, or stays, or goes straight to row 2.
+                const ORDERS: [[f64; 3]; 6] = [
+                    [1.0, 10.0, 100.0],
+                    [1.0, 100.0, 10.0],
+                    [10.0, 1.0, 100.0],
+                    [10.0, 100.0, 1.0],
+                    [100.0, 1.0, 10.0],
+                    [100.0, 10.0, 1.0],
+                ];
+                for l in 0..LANES {
+                    let order = ORDERS[(trial / 3 + l) % 6];
+                    for e in 0..3 {
+                        let size = order[e] / a[2 * e][l].hypot(a[2 * e + 1][l]).max(1e-300);
+                        a[2 * e][l] *= size;
+                        a[2 * e + 1][l] *= size;
+                    }
+                }
+            }
             if trial % 5 == 0 {
                 // A singular lane: the first column is zero.
                 let l = trial % LANES;
