@@ -105,6 +105,18 @@ try {
       });
       window.__bench.observer.observe({ type: "longtask", buffered: false });
       window.__bench.t0 = performance.now();
+      // Long animation frames (over 50 ms) with the scripts in them, for BENCH_VERBOSE: which
+      // handler ran, for how long, and how much of it was a forced style and layout.
+      window.__bench.frames = [];
+      window.__bench.frameObserver = new PerformanceObserver((list) => {
+        for (const e of list.getEntries()) {
+          if (e.duration <= 50) continue;
+          const scripts = e.scripts.map((x) => `${x.invoker} (${x.sourceURL.split("/").pop()}:${x.sourceFunctionName}) ${x.duration.toFixed(0)} ms, forced layout ${x.forcedStyleAndLayoutDuration.toFixed(0)} ms`);
+          const render = e.renderStart ? e.startTime + e.duration - e.renderStart : 0;
+          window.__bench.frames.push({ start: e.startTime, duration: e.duration, render, scripts });
+        }
+      });
+      window.__bench.frameObserver.observe({ type: "long-animation-frame" });
     });
     await page.click("#run-study");
     await page.waitForFunction(() => ["done", "cancelled", "failed"].includes(window.trackride.runStatus()), null, { timeout: 600_000, polling: 250 });
@@ -112,6 +124,7 @@ try {
     await page.waitForTimeout(1500);
     const r = await page.evaluate(() => {
       window.__bench.observer.disconnect();
+      window.__bench.frameObserver.disconnect();
       const s = window.trackride.lastRunStats();
       const tasks = window.__bench.tasks;
       return {
@@ -122,6 +135,7 @@ try {
         longtasks: tasks.length,
         longest_ms: tasks.reduce((m, t) => Math.max(m, t.duration), 0),
         tasks,
+        frames: window.__bench.frames,
       };
     });
     results.push(r);
@@ -129,6 +143,9 @@ try {
       `bench-web: run ${k + 1}: default study${duty ? ` on the duty cycle` : ""} ${r.status} in ${r.wall_s.toFixed(2)} s (${r.evaluations} evaluations, ${r.jobs} jobs); ` +
         `long tasks: ${r.longtasks}, longest ${r.longest_ms.toFixed(0)} ms`,
     );
+    if (process.env.BENCH_VERBOSE) {
+      for (const f of r.frames) console.log(`  long frame at ${(f.start / 1000).toFixed(2)} s: ${f.duration.toFixed(0)} ms (rendering ${f.render.toFixed(0)} ms): ${f.scripts.join("; ") || "no script over 5 ms"}`);
+    }
     if (process.env.BENCH_VERBOSE) for (const t of r.tasks) console.log(`  longtask at ${(t.start / 1000).toFixed(2)} s: ${t.duration.toFixed(0)} ms`);
   }
   if (errors.length) console.log(`bench-web: page errors:\n${errors.map((e) => `  ${e.text}`).join("\n")}`);

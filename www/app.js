@@ -223,6 +223,8 @@ async function startRun() {
     form.focusError();
     return;
   }
+  // Read before anything below changes the page: reading it after would force a layout.
+  const scrollAtStart = window.scrollY;
   const setup = getSetup();
   imported = null;
   const run = new StudyRun({ driver, setup, pool });
@@ -256,8 +258,7 @@ async function startRun() {
   run.onUpdate = throttle(refresh, 150);
   announce("Study started: single-index searches (e0).");
   // Results first: a study that ends brings its summary into view, unless the user scrolled
-  // away meanwhile (then the page stays where they put it).
-  const scrollAtStart = window.scrollY;
+  // away meanwhile (then the page stays where they put it; `scrollAtStart` above).
   const { status } = await run.start();
   run.onUpdate.cancel();
   refresh();

@@ -51,6 +51,14 @@ export function line(label, stroke, unit = "", extra = {}) {
   };
 }
 
+/**
+ * Series options for a time history (a thousand points and more per line): one-pixel lines.
+ * The canvas draws those as hairlines; a 1.5 px line of 1 500 points took 15–26 ms of the main
+ * thread to rasterise per chart (Chromium's software canvas, measured in a trace), long enough
+ * to block the page while the workers hold every core.
+ */
+export const HISTORY = { width: 1 };
+
 /** The x series (the legend's first entry shows the x under the cursor). */
 export function xSeries(label, unit = "") {
   return { label, value: (u, v) => (v == null ? "–" : `${fmt(v)}${unit ? ` ${unit}` : ""}`) };
@@ -74,8 +82,9 @@ export function groupedBars(k, count) {
 export class Chart {
   #u = null;
   #key = null;
-  #observer = null;
   #lastWidth = 0;
+  /** The box's width as the ResizeObserver last saw it (0: not yet laid out, or hidden). */
+  #boxWidth = 0;
   #colors = [];
 
   /**
@@ -98,6 +107,17 @@ export class Chart {
     );
     this.figure = h("figure", { class: "chart", "data-on-demand": onDemand ? "" : null }, h("div", { class: "chart-head" }, h("figcaption", {}, title), this.pngButton), this.body);
     parent.append(this.figure);
+    // The box's width comes from the observer, which reads it after the browser's own layout:
+    // asking for clientWidth while a study streams results in would force a layout of the
+    // whole page inside the task that draws the chart (measured: about half of that task).
+    new ResizeObserver((entries) => {
+      const w = Math.round(entries[entries.length - 1].contentRect.width);
+      this.#boxWidth = w;
+      if (this.#u && w > 0 && Math.abs(w - this.#lastWidth) >= 1) {
+        this.#lastWidth = w;
+        this.#u.setSize({ width: w, height: this.height });
+      }
+    }).observe(this.body);
   }
 
   get plot() {
@@ -117,7 +137,8 @@ export class Chart {
     this.#key = key;
     this.#colors = options.series.map((x) => (typeof x.stroke === "string" ? x.stroke : "#333"));
     this.placeholder.hidden = true;
-    const width = this.body.clientWidth || 600;
+    // Before the first observation (a chart drawn in the task that built it) the width is read.
+    const width = this.#boxWidth || this.body.clientWidth || 600;
     const hooks = { ...(options.hooks ?? {}) };
     // The x range the chart shows, on its figure (`data-x-range="min max"`): what a zoom changed.
     hooks.setScale = [...(hooks.setScale ?? []), (u, scale) => scale === "x" && this.#publishRange(u)];
@@ -136,22 +157,18 @@ export class Chart {
         hooks,
       },
       data,
-      this.body,
+      // Built and drawn at once (`batch`) while still off the page, then attached: a canvas on
+      // the page makes every font it sets bring the whole page's style up to date first, so
+      // drawing there, while a study streams results in, forced that work into this task.
+      (u, init) => u.batch(init),
     );
+    this.body.append(this.#u.root);
     this.#lastWidth = width;
     this.#publishRange(this.#u);
     if (this.sync) {
       if (!zoomGroups.has(this.sync)) zoomGroups.set(this.sync, new Set());
       zoomGroups.get(this.sync).add(this);
     }
-    this.#observer = new ResizeObserver(() => {
-      const w = this.body.clientWidth;
-      if (this.#u && w > 0 && Math.abs(w - this.#lastWidth) >= 1) {
-        this.#lastWidth = w;
-        this.#u.setSize({ width: w, height: this.height });
-      }
-    });
-    this.#observer.observe(this.body);
     this.pngButton.disabled = false;
   }
 
@@ -164,8 +181,6 @@ export class Chart {
   }
 
   #destroyPlot() {
-    this.#observer?.disconnect();
-    this.#observer = null;
     zoomGroups.get(this.sync)?.delete(this);
     this.#u?.destroy();
     this.#u = null;

@@ -13,7 +13,7 @@
 // the report grows; each part redraws only when its own inputs changed, and chart work goes
 // through a TaskQueue, one piece per task, so streaming results never block the page.
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
-import { ALLOC_COLORS, Chart, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
+import { ALLOC_COLORS, Chart, HISTORY, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
 import { allocationTable, drawAllocationBar } from "./allocation.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
 import { conditionText, DutyResults } from "./duty-results.js";
@@ -783,7 +783,7 @@ export class Results {
     const series = [xSeries("t", "s")];
     const data = [base.t_s.slice(0, n)];
     for (const [a, r] of present) {
-      series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], sigDef[4]));
+      series.push(line(ALLOC_LABEL[a], ALLOC_COLORS[a], sigDef[4], HISTORY));
       data.push(r[key].slice(0, n));
     }
     this.#charts[`resp-${letter}`].draw(present.map(([a]) => a).join(","), { series, axes: axes("time (s)", sigDef[3]) }, data);
@@ -794,7 +794,7 @@ export class Results {
     this.#charts.road.draw(
       "road",
       {
-        series: [xSeries("t", "s"), line("road under wheel 1", "#0f766e", "m"), line("road under wheel 4", "#7c3aed", "m")],
+        series: [xSeries("t", "s"), line("road under wheel 1", "#0f766e", "m", HISTORY), line("road under wheel 4", "#7c3aed", "m", HISTORY)],
         axes: axes("time (s)", "road height q (m)"),
       },
       [r.t_s, r.road1_m, r.road4_m],
