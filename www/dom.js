@@ -61,14 +61,23 @@ export function throttle(fn, ms) {
   return call;
 }
 
-/** A queue that runs one piece of work per macrotask, so no single task blocks the page long. */
+/**
+ * A queue that runs one piece of work per frame, in a task of its own right after the frame,
+ * so no single task blocks the page long and no frame has to lay out and paint what several
+ * pieces changed at once. A hidden page draws no frames: there the pieces run back to back.
+ */
 export class TaskQueue {
   #pending = new Map();
   #scheduled = false;
+  #waitingForFrame = false;
   #channel = new MessageChannel();
 
   constructor() {
     this.#channel.port1.onmessage = () => this.#runOne();
+    // A page hidden while a piece waits for a frame would wait until it is shown again.
+    document.addEventListener("visibilitychange", () => {
+      if (document.hidden && this.#waitingForFrame) this.#post();
+    });
   }
 
   /** Queues `fn` under `key`; a later call with the same key replaces a still-pending one. */
@@ -85,6 +94,18 @@ export class TaskQueue {
   #kick() {
     if (this.#scheduled || this.#pending.size === 0) return;
     this.#scheduled = true;
+    if (document.hidden) {
+      this.#post();
+      return;
+    }
+    this.#waitingForFrame = true;
+    requestAnimationFrame(() => {
+      if (this.#waitingForFrame) this.#post();
+    });
+  }
+
+  #post() {
+    this.#waitingForFrame = false;
     this.#channel.port2.postMessage(0);
   }
 

@@ -11,7 +11,7 @@
 //
 // Every number comes from the core's StudyReport. render(report) may be called as often as
 // the report grows; each part redraws only when its own inputs changed, and chart work goes
-// through a TaskQueue, one piece per task, so streaming results never block the page.
+// through a TaskQueue, one piece per frame, so streaming results never block the page.
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
 import { ALLOC_COLORS, Chart, HISTORY, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
 import { allocationTable, drawAllocationBar } from "./allocation.js";
