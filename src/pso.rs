@@ -688,6 +688,23 @@ pub struct SearchSettings {
     /// Give every restart all the structured starts (baseline, box corners, the single
     /// optima for a fused run) rather than dealing them round-robin.
     pub structured_starts_every_restart: bool,
+    /// Search length (robust only), 1 to [`SEARCH_LENGTH`]`.1`: every swarm runs this many
+    /// times `pso.max_iterations` (its stall window as much longer) and the study may spend
+    /// this many times `budget_evaluations`. The default 1 is the study the budget allows;
+    /// longer searches miss the 20× reference searches less often (docs/MODEL.md §7). Left
+    /// out of the JSON at 1, so setups and reports read and write as before.
+    #[serde(skip_serializing_if = "is_one")]
+    pub length: usize,
+}
+
+/// Allowed search lengths (`search.length`).
+pub const SEARCH_LENGTH: (usize, usize) = (1, 8);
+
+/// Most steady evaluations a robust study may spend, `search.length` included.
+pub const MAX_STUDY_BUDGET: usize = 100_000_000;
+
+fn is_one(x: &usize) -> bool {
+    *x == 1
 }
 
 impl Default for SearchSettings {
@@ -700,6 +717,7 @@ impl Default for SearchSettings {
             polish_min_step: 1e-4,
             budget_evaluations: DEFAULT_STUDY_BUDGET,
             structured_starts_every_restart: false,
+            length: 1,
         }
     }
 }
@@ -721,8 +739,24 @@ impl SearchSettings {
             "search.budget_evaluations",
             self.budget_evaluations,
             1_000,
-            100_000_000,
+            MAX_STUDY_BUDGET,
         )?;
+        check_count(
+            "search.length",
+            self.length,
+            SEARCH_LENGTH.0,
+            SEARCH_LENGTH.1,
+        )?;
+        if self.budget() > MAX_STUDY_BUDGET {
+            return Err(InputError::new(
+                "search.length",
+                format!(
+                    "times search.budget_evaluations ({}) must be at most {MAX_STUDY_BUDGET} evaluations, got {}",
+                    self.budget_evaluations,
+                    self.length
+                ),
+            ));
+        }
         if !(self.polish_initial_step > 0.0 && self.polish_initial_step <= 0.5) {
             return Err(InputError::new(
                 "search.polish_initial_step",
@@ -757,14 +791,20 @@ impl SearchSettings {
     }
 
     /// Swarm settings for one restart of a robust search: the same coefficients, the
-    /// generation cap and the stall window divided among the restarts.
+    /// generation cap and the stall window times the search length, divided among the
+    /// restarts.
     pub fn restart_settings(&self, pso: &PsoSettings, variables: usize) -> PsoSettings {
         let r = self.restarts_for(variables);
         PsoSettings {
-            max_iterations: pso.max_iterations.div_ceil(r).max(1),
-            stall_iterations: pso.stall_iterations.div_ceil(r).max(1),
+            max_iterations: (pso.max_iterations * self.length).div_ceil(r).max(1),
+            stall_iterations: (pso.stall_iterations * self.length).div_ceil(r).max(1),
             ..pso.clone()
         }
+    }
+
+    /// Most steady evaluations the robust study may spend: the budget times the length.
+    pub fn budget(&self) -> usize {
+        self.budget_evaluations.saturating_mul(self.length)
     }
 }
 

@@ -356,6 +356,44 @@ fn the_default_pi1_search_reaches_below_1_02() {
 }
 
 case! {
+    /// The search length multiplies what a robust study may spend and how long each swarm may
+    /// run: at ×2 the cheap study, held to 8 000 evaluations at ×1, spends more than that and
+    /// at most 16 000, and each restart's generation cap and stall window double. The length
+    /// is left out of the setup's JSON at 1 (old setups and reports write as before), kept
+    /// otherwise, and refused by name outside 1 to 8 or past the study's largest budget.
+    fn a_longer_search_spends_up_to_its_longer_budget() {
+        let total = |r: &StudyReport| -> usize {
+            r.singles.iter().flatten().chain(r.equal.iter()).chain(r.expert.iter()).map(|o| o.evaluations).sum()
+        };
+        let mut s = cheap_uniform_setup();
+        s.search.budget_evaluations = 8_000;
+        let short = run_serial(&s).unwrap();
+        assert!(total(&short) <= 8_000, "spent {}", total(&short));
+        let one = s.search.restart_settings(&s.pso, 2);
+        s.search.length = 2;
+        let two = s.search.restart_settings(&s.pso, 2);
+        let r = s.search.restarts_for(2);
+        assert_eq!(two.max_iterations, (2 * s.pso.max_iterations).div_ceil(r));
+        assert_eq!(two.stall_iterations, (2 * s.pso.stall_iterations).div_ceil(r));
+        assert!(two.max_iterations >= 2 * one.max_iterations - 1);
+        let long = run_serial(&s).unwrap();
+        assert!(total(&long) > 8_000 && total(&long) <= 16_000, "spent {}", total(&long));
+
+        let json = |s: &Setup| serde_json::to_string(s).unwrap();
+        assert!(!json(&Setup::default()).contains("length"));
+        let back: Setup = serde_json::from_str(&json(&s)).unwrap();
+        assert_eq!(back.search.length, 2);
+        for (length, budget) in [(0, 60_000), (9, 60_000), (2, 60_000_000)] {
+            let mut bad = Setup::default();
+            bad.search.length = length;
+            bad.search.budget_evaluations = budget;
+            let e = bad.validate().expect_err("refused");
+            assert_eq!(e.field, "search.length", "{e}");
+        }
+    }
+}
+
+case! {
     /// The study's evaluation budget holds by construction: a budget far below what the
     /// searches would take uncapped still bounds every search, polish and repair together,
     /// and every search still runs all its restarts.

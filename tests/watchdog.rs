@@ -266,7 +266,8 @@ fn setup() -> impl Strategy<Value = Setup> {
 }
 
 /// How the study searches, and its swarm size: either method, any restart count a small
-/// swarm can afford, and evaluation budgets from the least accepted upwards. One draw in
+/// swarm can afford, any search length, and evaluation budgets from the least accepted upwards
+/// (a length that takes the budget past the largest one is refused by name). One draw in
 /// four is a swarm of 200 on a budget of 1 000 to 4 000: below about 1 500 the budget cannot
 /// hold one generation of every search and the study must refuse it by name; above, the
 /// budget binds, and the study must still keep to it.
@@ -289,14 +290,16 @@ fn search() -> impl Strategy<Value = (SearchSettings, usize, usize)> {
     (
         prop_oneof![3 => small, 1 => tight],
         prop_oneof![Just(0usize), 1..=100usize],
+        prop_oneof![3 => Just(1usize), 1 => 1..=8usize],
     )
         .prop_map(
-            |((method, restarts, budget, (particles, iterations)), polish)| {
+            |((method, restarts, budget, (particles, iterations)), polish, length)| {
                 let search = SearchSettings {
                     method,
                     restarts,
                     budget_evaluations: budget,
                     polish_evaluations_per_variable: polish,
+                    length,
                     ..SearchSettings::default()
                 };
                 (search, particles, iterations)

@@ -122,8 +122,11 @@ function polishText(total, swarms) {
 function costText(info, setup) {
   if (!info) return "Fix the set-up to see the cost of a study.";
   const p = setup.pso;
+  // The search length multiplies the robust search's generations (the paper's search has none).
+  const length = setup.search?.method === "paper" ? 1 : (setup.search?.length ?? 1);
+  const iterations = `${p.max_iterations}${length > 1 ? ` × ${length} (search length)` : ""} iterations`;
   const parts = [
-    `At most ${fmtCount(info.evaluations_at_most)} particle evaluations (7 searches × ${p.particles} particles × ${p.max_iterations} iterations${polishText(info.evaluations_at_most, 7 * p.particles * p.max_iterations)}),`,
+    `At most ${fmtCount(info.evaluations_at_most)} particle evaluations (7 searches × ${p.particles} particles × ${iterations}${polishText(info.evaluations_at_most, 7 * p.particles * p.max_iterations * length)}),`,
     setup.duty ? ` each rated in all ${setup.duty.conditions.length} conditions of the duty cycle (one steady evaluation per condition),` : "",
     ` then 3 time-domain simulations of ${fmtCount(info.time_steps)} steps each`,
     info.sweep_points ? ` and ${info.sweep_points} sweep points.` : ".",

@@ -233,7 +233,7 @@ export class Results {
       h(
         "p",
         { class: "note" },
-        `Each optimum is the best of several independent swarms (restarts), each polished by a bounded pattern search. The spread is (worst − best)/best over the restarts; above ${SPREAD_WARNING_PERCENT} %, or with a restart that ended infeasible, the optimum carries a warning: a longer search (more particles or iterations) may find a better one.`,
+        `Each optimum is the best of several independent swarms (restarts), each polished by a bounded pattern search. The spread is (worst − best)/best over the restarts; above ${SPREAD_WARNING_PERCENT} %, or with a restart that ended infeasible, the optimum carries a warning: a longer search (Search length in the PSO panel: ×2 or ×4) may find a better one.`,
       ),
       this.#el.certs,
     );

@@ -185,6 +185,7 @@ pub fn reference_setup(setup: &Setup, factor: usize) -> Setup {
     r.search.polish_min_step = setup.search.polish_min_step / 10.0;
     // The reference is not held to the study's budget: its length is the point.
     r.search.budget_evaluations = 100_000_000;
+    r.search.length = 1;
     r.search.structured_starts_every_restart = false;
     r
 }
@@ -312,6 +313,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
     let mut threads = threads_available();
     let mut only: Option<String> = None;
     let mut refresh = false;
+    let mut length = 1usize;
     let mut reference_dir: Option<std::path::PathBuf> = Some(REFERENCE_DIR.into());
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
@@ -325,8 +327,22 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             Long("only") => only = Some(p.value()?.string()?),
             Long("reference-dir") => reference_dir = Some(p.value()?.string()?.into()),
             Long("refresh") => refresh = true,
+            Long("length") => {
+                length = parse_u64(
+                    "--length",
+                    &p.value()?.string()?,
+                    crate::pso::SEARCH_LENGTH.1 as u64,
+                )? as usize
+            }
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
+    }
+    if length < crate::pso::SEARCH_LENGTH.0 {
+        return Err(Failure::Usage(format!(
+            "--length: expected a whole number from {} to {}, got {length}",
+            crate::pso::SEARCH_LENGTH.0,
+            crate::pso::SEARCH_LENGTH.1
+        )));
     }
     let mut misses = 0;
     println!(
@@ -344,7 +360,17 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             setup.conditions.speed_kmh = speed;
             setup.design.mode = mode;
             let t = Instant::now();
-            let study = run_native(&setup, threads)?;
+            // Only the study is lengthened: the reference keys on the case and the factor.
+            let study = run_native(
+                &Setup {
+                    search: crate::pso::SearchSettings {
+                        length,
+                        ..setup.search.clone()
+                    },
+                    ..setup.clone()
+                },
+                threads,
+            )?;
             let reference = reference_run(
                 &setup,
                 factor,

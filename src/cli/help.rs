@@ -162,6 +162,15 @@ fn setup_flags() -> Vec<Flag> {
                 crate::pso::AUTO_RESTARTS_MAX_VARIABLES
             ),
         ),
+        flag(
+            "--length N",
+            format!(
+                "search length of the robust search, {} to {}: every swarm runs N times as long and the study may spend N × {} evaluations; default 1",
+                crate::pso::SEARCH_LENGTH.0,
+                crate::pso::SEARCH_LENGTH.1,
+                setup.search.budget_evaluations
+            ),
+        ),
         threads(),
     ]
 }
@@ -326,6 +335,14 @@ fn flags(command: &str) -> Vec<Flag> {
             flag(
                 "--refresh",
                 "with --optima: run the reference searches again even where saved, and keep for each optimum the better of the saved and the new one",
+            ),
+            flag(
+                "--length N",
+                format!(
+                    "with --optima: the studies' search length, {} to {} (the references stay as saved); default 1",
+                    crate::pso::SEARCH_LENGTH.0,
+                    crate::pso::SEARCH_LENGTH.1
+                ),
             ),
             flag("--threads N", format!("with --optima: worker threads, 1 to {MAX_THREADS}; default every core")),
         ],

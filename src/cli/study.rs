@@ -127,6 +127,13 @@ pub fn parse_study(args: &[String]) -> Result<StudyArgs, Failure> {
                     crate::pso::RESTARTS.1 as u64,
                 )? as usize
             }
+            Long("length") => {
+                setup.search.length = parse_u64(
+                    "--length",
+                    &p.value()?.string()?,
+                    crate::pso::SEARCH_LENGTH.1 as u64,
+                )? as usize
+            }
             Long("sweep") => setup.study.sweep = true,
             Long("threads") => threads = super::parse_threads(&p.value()?.string()?)?,
             Long("json") => json = Some(p.value()?.string()?),
@@ -445,7 +452,34 @@ pub fn study_text(r: &StudyReport) -> String {
         .chain(r.expert.iter())
         .map(|o| o.evaluations)
         .sum();
-    let _ = writeln!(s, "evaluations in all searches: {total}");
+    let search = &r.setup.search;
+    let length = if search.length > 1 && search.method == crate::pso::SearchMethod::Robust {
+        format!(
+            " (search length ×{}: at most {})",
+            search.length,
+            search.budget()
+        )
+    } else {
+        String::new()
+    };
+    let _ = writeln!(s, "evaluations in all searches: {total}{length}");
+    let warned = r
+        .singles
+        .iter()
+        .flatten()
+        .chain(r.equal.iter())
+        .chain(r.expert.iter())
+        .any(|o| o.certificate.as_ref().is_some_and(|c| !c.agrees));
+    if warned
+        && search.method == crate::pso::SearchMethod::Robust
+        && search.length < crate::pso::SEARCH_LENGTH.1
+    {
+        let _ = writeln!(
+            s,
+            "an optimum with a WARNING may improve with a longer search: --length {} (docs/MODEL.md §7)",
+            (2 * search.length).min(crate::pso::SEARCH_LENGTH.1)
+        );
+    }
     if let Some(ok) = r.check_passed {
         let _ = writeln!(
             s,

@@ -319,7 +319,7 @@ fn search_shape(setup: &Setup) -> (usize, usize, usize, usize) {
 /// Evaluations each of the first-pass searches may spend (robust search only).
 fn first_pass_allowance(setup: &Setup) -> Option<usize> {
     (setup.search.method == SearchMethod::Robust).then(|| {
-        let b = setup.search.budget_evaluations as f64 * (1.0 - REPAIR_RESERVE_FRACTION);
+        let b = setup.search.budget() as f64 * (1.0 - REPAIR_RESERVE_FRACTION);
         b as usize / searches(setup)
     })
 }
@@ -679,7 +679,7 @@ impl StudyDriver {
                     "search.budget_evaluations",
                     format!(
                         "is too small: the smallest share of the {n} first-pass searches is {a} evaluations, fewer than one generation of every restart ({least}); allow at least {}",
-                        ((n * least) as f64 / (1.0 - REPAIR_RESERVE_FRACTION) / smallest_share(&d.setup)).ceil() + 1.0
+                        ((n * least) as f64 / (1.0 - REPAIR_RESERVE_FRACTION) / smallest_share(&d.setup) / d.setup.search.length as f64).ceil() + 1.0
                     ),
                 ));
             }
@@ -780,7 +780,7 @@ impl StudyDriver {
         (self.setup.search.method == SearchMethod::Robust).then(|| {
             self.setup
                 .search
-                .budget_evaluations
+                .budget()
                 .saturating_sub(self.spent() + reserve)
                 / runs.max(1)
         })
@@ -1175,7 +1175,7 @@ impl StudyDriver {
                         })
                         .collect(),
                 );
-                let reserve = self.setup.search.budget_evaluations as f64 * REPAIR_RESERVE_FRACTION;
+                let reserve = self.setup.search.budget() as f64 * REPAIR_RESERVE_FRACTION;
                 let allowance = self.share_of_budget(reserve as usize, 2);
                 self.start_fused(0, allowance)?;
                 self.phase = Phase::Fused;

@@ -133,6 +133,27 @@ test("the set-up form", async (t) => {
     assert.deepEqual(await page.evaluate(() => window.trackride.getSetup()), defaults);
   });
 
+  await t.test("the search length control sets setup.search.length, and the study spends up to that many budgets", async () => {
+    assert.equal(await page.inputValue("#f-search-length"), "1");
+    await page.fill("#f-pso-particles", "4");
+    await page.fill("#f-pso-max_iterations", "6");
+    await page.selectOption("#f-search-length", "2");
+    await until(page, () => window.trackride.getSetup().search?.length === 2 && window.trackride.getSetup().pso.max_iterations === 6 && !document.getElementById("run-study").disabled);
+    assert.equal(await runStudy(page), "done");
+    const report = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
+    assert.equal(report.setup.search.length, 2);
+    // Every swarm may run twice the generations: 2 × 6 = 12, shared by the restarts.
+    for (const o of report.singles) {
+      const c = o.certificate;
+      assert.ok(c.search_evaluations <= c.restarts * 4 * Math.ceil(12 / c.restarts), `${o.name}: ${c.search_evaluations}`);
+      assert.ok(c.search_evaluations > c.restarts * 4 * Math.ceil(6 / c.restarts), `${o.name}: ${c.search_evaluations} needs the longer swarms`);
+    }
+    await page.selectOption("#f-search-length", "1");
+    await until(page, () => window.trackride.getSetup().search === undefined);
+    await page.click("#reset-setup");
+    assert.deepEqual(await page.evaluate(() => window.trackride.getSetup()), defaults);
+  });
+
   await t.test("keyboard: the skip link leads to Run, and Run starts from the keyboard", async () => {
     // A fresh load puts the keyboard's starting point at the top of the page.
     await page.reload();

@@ -14,6 +14,29 @@ export class PsoPanel {
 
 
   /**
+   * The search length, bound to `search.length` (1 … 8; the core leaves it out at 1, and this
+   * select removes it, and `search` with it when nothing else is set there).
+   */
+  #lengthSelect() {
+    const state = () => this.#ui.state;
+    const options = Array.from({ length: 8 }, (_, k) => [String(k + 1), k === 0 ? "×1 (standard)" : `×${k + 1}`]);
+    return this.#ui.select(
+      ["search", "length"],
+      "Search length",
+      options,
+      (value) => {
+        const length = Number(value);
+        const rest = { ...(state().search ?? {}) };
+        delete rest.length;
+        if (length !== 1) state().search = { ...rest, length };
+        else if (Object.keys(rest).length === 0 || (Object.keys(rest).length === 1 && rest.method === "robust")) delete state().search;
+        else state().search = rest;
+      },
+      String(state().search?.length ?? 1),
+    );
+  }
+
+  /**
    * The search method, bound to `search.method`. The core leaves `search` out of a set-up while
    * it holds the defaults (old links stay as they were), so the default (robust) shows when it
    * is absent, and going back to robust removes it again.
@@ -47,11 +70,12 @@ export class PsoPanel {
         this.#ui.number([...p, "particles"], { label: "Particles", int: true, hint: "2 … 1000", min: 2, max: 1000 }),
         this.#ui.number([...p, "max_iterations"], { label: "Iterations (most)", int: true, hint: "1 … 100000", min: 1, max: 100000 }),
         this.#methodSelect(),
+        this.#lengthSelect(),
       ),
       h(
         "p",
         { class: "note" },
-        "Robust: independent swarms from structured and Latin-hypercube starts, each polished by a bounded pattern search; their spread is each optimum's certificate. Paper: the paper's single PSO, to reproduce its Table 3 as it ran.",
+        "Robust: independent swarms from structured and Latin-hypercube starts, each polished by a bounded pattern search; their spread is each optimum's certificate. Paper: the paper's single PSO, to reproduce its Table 3 as it ran. Search length (robust only): ×N runs every swarm N times as long and lets the study spend N times its budget of evaluations, for N times the time; longer searches miss the best allocation less often (measured on 56 optima against 20× longer searches: ×1 misses 9 by more than 0.5 %, ×2 5, ×4 2, ×8 none; docs/MODEL.md §7).",
       ),
       h(
         "details",
