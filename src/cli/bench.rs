@@ -129,13 +129,7 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
     for threads in [1, threads_available()] {
         let t = Instant::now();
         let r = run_native(&setup, threads)?;
-        let runs: Vec<&crate::study::Optimum> = r
-            .singles
-            .iter()
-            .flatten()
-            .chain(r.equal.iter())
-            .chain(r.expert.iter())
-            .collect();
+        let runs: Vec<&crate::study::Optimum> = r.optima().collect();
         let iters: Vec<String> = runs
             .iter()
             .map(|o| format!("{}:{}", o.name, o.iterations))
@@ -337,13 +331,12 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
     }
-    if length < crate::pso::SEARCH_LENGTH.0 {
-        return Err(Failure::Usage(format!(
-            "--length: expected a whole number from {} to {}, got {length}",
-            crate::pso::SEARCH_LENGTH.0,
-            crate::pso::SEARCH_LENGTH.1
-        )));
+    // Refused before the table starts, by the validator the studies would meet.
+    crate::pso::SearchSettings {
+        length,
+        ..Default::default()
     }
+    .validate()?;
     let mut misses = 0;
     println!(
         "{:<7} {:>5} {:<9} {:<7} {:>12} {:>12} {:>8} {:>8} {:>7}",
@@ -359,18 +352,11 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             setup.conditions.road.spectrum = parse_road(road)?;
             setup.conditions.speed_kmh = speed;
             setup.design.mode = mode;
+            // Only the study is lengthened: `reference_setup` sets its own length, 1, so the
+            // reference still keys on the case and the factor alone.
+            setup.search.length = length;
             let t = Instant::now();
-            // Only the study is lengthened: the reference keys on the case and the factor.
-            let study = run_native(
-                &Setup {
-                    search: crate::pso::SearchSettings {
-                        length,
-                        ..setup.search.clone()
-                    },
-                    ..setup.clone()
-                },
-                threads,
-            )?;
+            let study = run_native(&setup, threads)?;
             let reference = reference_run(
                 &setup,
                 factor,
@@ -437,15 +423,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
                 let ratio = o_ref.evaluations as f64 / o.evaluations.max(1) as f64;
                 row(name, got, best, spread, ratio);
             }
-            let total = |r: &StudyReport| {
-                r.singles
-                    .iter()
-                    .flatten()
-                    .chain(r.equal.iter())
-                    .chain(r.expert.iter())
-                    .map(|o| o.evaluations)
-                    .sum::<usize>()
-            };
+            let total = |r: &StudyReport| r.optima().map(|o| o.evaluations).sum::<usize>();
             println!(
                 "        study {} evaluations, reference {} ({:.1}×), {secs:.0} s",
                 total(&study),

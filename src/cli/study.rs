@@ -412,13 +412,7 @@ pub fn study_text(r: &StudyReport) -> String {
         "{:<8} {:>12} {:>12} {:>9} {:>8} {:>8}  polish",
         "run", "best", "worst", "spread", "search", "polish"
     );
-    for o in r
-        .singles
-        .iter()
-        .flatten()
-        .chain(r.equal.iter())
-        .chain(r.expert.iter())
-    {
+    for o in r.optima() {
         let Some(c) = &o.certificate else { continue };
         let warn = if c.agrees {
             ""
@@ -444,14 +438,7 @@ pub fn study_text(r: &StudyReport) -> String {
             warn
         );
     }
-    let total: usize = r
-        .singles
-        .iter()
-        .flatten()
-        .chain(r.equal.iter())
-        .chain(r.expert.iter())
-        .map(|o| o.evaluations)
-        .sum();
+    let total: usize = r.optima().map(|o| o.evaluations).sum();
     let search = &r.setup.search;
     let length = if search.length > 1 && search.method == crate::pso::SearchMethod::Robust {
         format!(
@@ -464,11 +451,7 @@ pub fn study_text(r: &StudyReport) -> String {
     };
     let _ = writeln!(s, "evaluations in all searches: {total}{length}");
     let warned = r
-        .singles
-        .iter()
-        .flatten()
-        .chain(r.equal.iter())
-        .chain(r.expert.iter())
+        .optima()
         .any(|o| o.certificate.as_ref().is_some_and(|c| !c.agrees));
     if warned
         && search.method == crate::pso::SearchMethod::Robust

@@ -278,6 +278,18 @@ pub struct StudyReport {
     pub extra_singles: Vec<Option<Optimum>>,
 }
 
+impl StudyReport {
+    /// The paper's seven optima in run order: PI1..PI5's single-index ones, then equal and
+    /// expert weights (the extra indexes' optima are in `extra_singles`).
+    pub fn optima(&self) -> impl Iterator<Item = &Optimum> {
+        self.singles
+            .iter()
+            .flatten()
+            .chain(self.equal.iter())
+            .chain(self.expert.iter())
+    }
+}
+
 /// The duty-cycle part of a study report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DutyReport {
