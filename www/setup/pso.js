@@ -4,6 +4,9 @@
 // builders (`ui`), which bind each input to one path of the single Setup object.
 import { h } from "../dom.js";
 
+/** The core's defaults of the `search` keys this panel sets (src/pso.rs, `SearchSettings`). */
+const SEARCH_DEFAULTS = { method: "robust", length: 1 };
+
 export class PsoPanel {
   #ui;
 
@@ -12,37 +15,32 @@ export class PsoPanel {
     this.el = this.#build();
   }
 
-
   /**
-   * The search length, bound to `search.length` (1 … 8; the core leaves it out at 1, and this
-   * select removes it, and `search` with it when nothing else is set there).
+   * Sets `search[key]` in the set-up. The core leaves `search` out while it holds the defaults
+   * (old links and reports stay as they were), so a key at its default is dropped, and then
+   * `search` itself when nothing else is set there; other keys a link or file brought stay.
    */
+  #setSearch(key, value) {
+    const search = { ...(this.#ui.state.search ?? {}), [key]: value };
+    for (const [k, d] of Object.entries(SEARCH_DEFAULTS)) if (search[k] === d) delete search[k];
+    if (Object.keys(search).length === 0) delete this.#ui.state.search;
+    else this.#ui.state.search = search;
+  }
+
+  /** The search length, bound to `search.length` (1 … 8). */
   #lengthSelect() {
-    const state = () => this.#ui.state;
     const options = Array.from({ length: 8 }, (_, k) => [String(k + 1), k === 0 ? "×1 (standard)" : `×${k + 1}`]);
     return this.#ui.select(
       ["search", "length"],
       "Search length",
       options,
-      (value) => {
-        const length = Number(value);
-        const rest = { ...(state().search ?? {}) };
-        delete rest.length;
-        if (length !== 1) state().search = { ...rest, length };
-        else if (Object.keys(rest).length === 0 || (Object.keys(rest).length === 1 && rest.method === "robust")) delete state().search;
-        else state().search = rest;
-      },
-      String(state().search?.length ?? 1),
+      (value) => this.#setSearch("length", Number(value)),
+      String(this.#ui.state.search?.length ?? SEARCH_DEFAULTS.length),
     );
   }
 
-  /**
-   * The search method, bound to `search.method`. The core leaves `search` out of a set-up while
-   * it holds the defaults (old links stay as they were), so the default (robust) shows when it
-   * is absent, and going back to robust removes it again.
-   */
+  /** The search method, bound to `search.method`; the default (robust) shows when it is absent. */
   #methodSelect() {
-    const state = () => this.#ui.state;
     return this.#ui.select(
       ["search", "method"],
       "Search method",
@@ -50,13 +48,8 @@ export class PsoPanel {
         ["robust", "robust: restarts + polish"],
         ["paper", "paper: one plain swarm"],
       ],
-      (method) => {
-        const rest = { ...(state().search ?? {}) };
-        delete rest.method;
-        if (method === "robust" && Object.keys(rest).length === 0) delete state().search;
-        else state().search = { ...rest, method };
-      },
-      state().search?.method ?? "robust",
+      (method) => this.#setSearch("method", method),
+      this.#ui.state.search?.method ?? SEARCH_DEFAULTS.method,
     );
   }
 
