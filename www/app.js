@@ -184,6 +184,7 @@ function setRunning(running) {
   presets.setBusy(running);
   project.setBusy(running);
   front?.setStudyRunning(running);
+  results.setRunning(running);
   if (!running) {
     project.refresh();
     links.idle();
@@ -322,7 +323,17 @@ async function main() {
   driver = new DriverClient({ module });
   driver.ensure();
   progressView = new ProgressView($("progress"));
-  results = new Results($("results"), { csv: { table3: (r) => core.table3_csv(r), sweep: (r) => core.sweep_csv(r) }, link: (s) => core.setup_link(s) });
+  results = new Results($("results"), {
+    csv: { table3: (r) => core.table3_csv(r), sweep: (r) => core.sweep_csv(r) },
+    link: (s) => core.setup_link(s),
+    // The form's set-up with the longer search (the form shows it), then a run as Run starts it.
+    searchLonger: (length) => {
+      if (current?.status === "running" || front?.busy) return;
+      const s = getSetup();
+      setSetup({ ...s, search: { ...(s.search ?? {}), length } });
+      startRun();
+    },
+  });
   quick = new QuickCheck($("quick-body"), { pool, getSetup, getReport: reportOnScreen, canRun: () => !form.error });
   // No empty dashes: the baseline's indexes, static loads and modes are there on load.
   quick.refresh(getSetup());

@@ -45,6 +45,8 @@ const finite = (v) => (Number.isFinite(v) ? v : null);
 /** "driver acceleration, m/s²": an index's name without its PI number, with its unit (if any). */
 const nameWithUnit = (j) => `${INDEX_NAMES[j].split(" ").slice(1).join(" ")}${INDEX_UNITS[j] === "–" ? " (dimensionless)" : `, ${INDEX_UNITS[j]}`}`;
 const dash = "–";
+/** The longest search length the core accepts (src/pso.rs, `SEARCH_LENGTH`). */
+const SEARCH_LENGTH_MAX = 8;
 
 /**
  * What a certificate warns about, or null when the restarts agree: a restart that ended
@@ -71,6 +73,8 @@ export class Results {
   #el = {};
   #csv;
   #link;
+  #searchLonger;
+  #running = false;
   /** Which fused optimum the summary recommends: "equal" or "expert". */
   #choice = "equal";
   /** The duty-cycle section (duty-results.js). */
@@ -82,10 +86,15 @@ export class Results {
    *   link: (setup) => string}} deps the core's CSV writers (table3_csv, sweep_csv), for the
    *   download buttons, and its share-link writer (setup_link: the fragment after "#").
    */
-  constructor(root, { csv, link }) {
+  /**
+   * `searchLonger(length)` runs the study again with `search.length` = `length`: the offer a
+   * warning in the certificates makes (null: no such offer).
+   */
+  constructor(root, { csv, link, searchLonger = null }) {
     this.root = root;
     this.#csv = csv;
     this.#link = link;
+    this.#searchLonger = searchLonger;
     this.#build();
   }
 
@@ -233,7 +242,7 @@ export class Results {
       h(
         "p",
         { class: "note" },
-        `Each optimum is the best of several independent swarms (restarts), each polished by a bounded pattern search. The spread is (worst − best)/best over the restarts; above ${SPREAD_WARNING_PERCENT} %, or with a restart that ended infeasible, the optimum carries a warning: a longer search (Search length in the PSO panel: ×2 or ×4) may find a better one.`,
+        `Each optimum is the best of several independent swarms (restarts), each polished by a bounded pattern search. The spread is (worst − best)/best over the restarts; above ${SPREAD_WARNING_PERCENT} %, or with a restart that ended infeasible, the optimum carries a warning: a longer search may find a better one, and the button under the table runs the study again with twice the search length (Search length in the PSO panel).`,
       ),
       this.#el.certs,
     );
@@ -578,7 +587,35 @@ export class Results {
         h("thead", {}, h("tr", {}, ["search", "optimum", "restarts", "best", "worst", "spread", "swarm evals", "polish evals", "polish", "verdict"].map((t) => h("th", { scope: "col" }, t)))),
         body,
       ),
+      this.#longerOffer(report),
     );
+  }
+
+  /**
+   * When a certificate warns: a button that runs the study again with twice the search length
+   * (at most ×8), the remedy measured in docs/MODEL.md §7. Disabled while a study runs.
+   */
+  #longerOffer(report) {
+    if (!report) return null;
+    const search = report.setup?.search;
+    const length = search?.length ?? 1;
+    const warns = RUNS.some((_, r) => certWarning(this.#optimum(report, r)?.certificate));
+    if (!this.#searchLonger || !warns || search?.method === "paper" || length >= SEARCH_LENGTH_MAX) return null;
+    const next = Math.min(2 * length, SEARCH_LENGTH_MAX);
+    const button = h("button", { type: "button", id: "search-longer", disabled: this.#running, onclick: () => this.#searchLonger(next) }, `Search again, ×${next} longer`);
+    this.#el.longer = button;
+    return h(
+      "div",
+      { class: "row-actions" },
+      button,
+      h("span", { class: "hint" }, `Sets Search length (PSO panel) to ×${next} and runs the study again: every swarm ${next} times as long, for about ${next} times the time.`),
+    );
+  }
+
+  /** Whether a study runs: the offer to search longer waits until it ends. */
+  setRunning(running) {
+    this.#running = running;
+    if (this.#el.longer) this.#el.longer.disabled = running;
   }
 
   #renderTable3(report) {

@@ -148,5 +148,24 @@ test("results first: the summary fits one 1280×800 screen, and every certificat
     await other.close();
   });
 
+  await t.test("a warning offers a search twice as long, which runs the study again at ×2", async () => {
+    // This study warned (above), so the certificates offer the remedy.
+    assert.equal(await page.textContent("#search-longer"), "Search again, ×2 longer");
+    const before = await page.evaluate(() => window.trackride.runsStarted());
+    await page.click("#search-longer");
+    await until(page, (n) => window.trackride.runsStarted() > n && window.trackride.runStatus() === "done", before);
+    assert.equal(await page.evaluate(() => window.trackride.getSetup().search?.length), 2);
+    const longer = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
+    assert.equal(longer.setup.search.length, 2);
+    assert.deepEqual({ ...longer.setup, search: undefined }, { ...report.setup, search: undefined });
+    // Every swarm ran up to twice the generations: the longer study spent more.
+    const spent = (r) => [...r.singles, r.equal, r.expert].reduce((n, o) => n + o.evaluations, 0);
+    assert.ok(spent(longer) > spent(report), `${spent(longer)} evaluations at ×2, ${spent(report)} at ×1`);
+    // The offer follows the new report: ×4 while a search still warns, none when all agree.
+    const warns = [...longer.singles, longer.equal, longer.expert].some((o) => !o.certificate.agrees);
+    if (warns) assert.equal(await page.textContent("#search-longer"), "Search again, ×4 longer");
+    else assert.equal(await page.$("#search-longer"), null);
+  });
+
   assertNoErrors(errors);
 });
