@@ -1,5 +1,6 @@
 //! The references `trackride bench --optima` compares the default search with (tests/optima):
-//! each is the best allocation a search 20 times longer found for one optimum of one case.
+//! each is the best allocation a search 20 times longer (than the default study, or than one of
+//! `--length 8`) found for one optimum of one case.
 //! They are only worth keeping while the model rates them as it did when they were found, so
 //! every saved optimum is rated again here, natively and in wasm, and its indexes must come
 //! out as saved.
@@ -16,36 +17,73 @@ use trackride::vehicle::Allocation;
 mod common;
 use common::rel;
 
-/// Every case `bench --optima` checks: four road/speed pairs, symmetric and free.
-const REFERENCES: [(&str, &str); 8] = [
+/// Every case `bench --optima` checks (four road/speed pairs, symmetric and free), with the
+/// references of the default search (20 times its length) and of a search 8 times as long
+/// (`--length 8`: 20 times that).
+const REFERENCES: [(&str, &str); 16] = [
     (
-        "gobi-50-symmetric",
+        "gobi-50-symmetric-x20",
         include_str!("optima/gobi-50-symmetric-x20.json"),
     ),
-    ("gobi-50-free", include_str!("optima/gobi-50-free-x20.json")),
     (
-        "rough-30-symmetric",
+        "gobi-50-free-x20",
+        include_str!("optima/gobi-50-free-x20.json"),
+    ),
+    (
+        "rough-30-symmetric-x20",
         include_str!("optima/rough-30-symmetric-x20.json"),
     ),
     (
-        "rough-30-free",
+        "rough-30-free-x20",
         include_str!("optima/rough-30-free-x20.json"),
     ),
     (
-        "paved-70-symmetric",
+        "paved-70-symmetric-x20",
         include_str!("optima/paved-70-symmetric-x20.json"),
     ),
     (
-        "paved-70-free",
+        "paved-70-free-x20",
         include_str!("optima/paved-70-free-x20.json"),
     ),
     (
-        "gravel-20-symmetric",
+        "gravel-20-symmetric-x20",
         include_str!("optima/gravel-20-symmetric-x20.json"),
     ),
     (
-        "gravel-20-free",
+        "gravel-20-free-x20",
         include_str!("optima/gravel-20-free-x20.json"),
+    ),
+    (
+        "gobi-50-symmetric-x20-l8",
+        include_str!("optima/gobi-50-symmetric-x20-l8.json"),
+    ),
+    (
+        "gobi-50-free-x20-l8",
+        include_str!("optima/gobi-50-free-x20-l8.json"),
+    ),
+    (
+        "rough-30-symmetric-x20-l8",
+        include_str!("optima/rough-30-symmetric-x20-l8.json"),
+    ),
+    (
+        "rough-30-free-x20-l8",
+        include_str!("optima/rough-30-free-x20-l8.json"),
+    ),
+    (
+        "paved-70-symmetric-x20-l8",
+        include_str!("optima/paved-70-symmetric-x20-l8.json"),
+    ),
+    (
+        "paved-70-free-x20-l8",
+        include_str!("optima/paved-70-free-x20-l8.json"),
+    ),
+    (
+        "gravel-20-symmetric-x20-l8",
+        include_str!("optima/gravel-20-symmetric-x20-l8.json"),
+    ),
+    (
+        "gravel-20-free-x20-l8",
+        include_str!("optima/gravel-20-free-x20-l8.json"),
     ),
 ];
 

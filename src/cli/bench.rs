@@ -164,9 +164,10 @@ const OPTIMA_CASES: [(&str, f64); 4] = [
     ("gravel", 20.0),
 ];
 
-/// A reference search `factor` times longer than the default one: `factor` restarts of the
-/// paper's full swarm (every restart as long as the paper's single swarm), no stall tolerance,
-/// and a polish budget per variable `factor`/5 times the default's.
+/// A reference search `factor` times longer than the study of `setup`: `factor` restarts of
+/// the paper's full swarm (every restart as long as the paper's single swarm, times the
+/// study's search length), no stall tolerance, and a polish budget per variable `factor`/5
+/// times the default's.
 pub fn reference_setup(setup: &Setup, factor: usize) -> Setup {
     let mut r = setup.clone();
     r.search.method = crate::pso::SearchMethod::Robust;
@@ -177,9 +178,10 @@ pub fn reference_setup(setup: &Setup, factor: usize) -> Setup {
     r.search.polish_evaluations_per_variable =
         (setup.search.polish_evaluations_per_variable * factor.div_ceil(5)).min(10_000);
     r.search.polish_min_step = setup.search.polish_min_step / 10.0;
-    // The reference is not held to the study's budget: its length is the point.
-    r.search.budget_evaluations = 100_000_000;
-    r.search.length = 1;
+    // The reference is not held to the study's budget: its length is the point. A longer
+    // study gets references as many times longer, so they stay `factor` times its length.
+    r.search.length = setup.search.length;
+    r.search.budget_evaluations = crate::pso::MAX_STUDY_BUDGET / r.search.length.max(1);
     r.search.structured_starts_every_restart = false;
     r
 }
@@ -198,23 +200,13 @@ fn reference_run(
     dir: Option<&std::path::Path>,
     refresh: bool,
 ) -> Result<StudyReport, Failure> {
-    let path = dir.map(|d| d.join(format!("{tag}-x{factor}.json")));
-    let mut saved = None;
-    if let Some(p) = &path {
-        if let Ok(text) = std::fs::read_to_string(p) {
-            // A saved reference that no longer reads is an error, not a reason to spend
-            // another half hour recomputing it silently.
-            let r = serde_json::from_str::<StudyReport>(&text).map_err(|e| {
-                Failure::Usage(format!(
-                    "the saved reference {} does not read as a study report ({e}); delete it to recompute",
-                    p.display()
-                ))
-            })?;
-            if !refresh {
-                return Ok(r);
-            }
-            saved = Some(r);
-        }
+    let path = dir.map(|d| d.join(reference_file(tag, factor, setup.search.length)));
+    let saved = match &path {
+        Some(p) => read_reference(p)?,
+        None => None,
+    };
+    if let (Some(r), false) = (&saved, refresh) {
+        return Ok(r.clone());
     }
     let fresh = trimmed(run_native(&reference_setup(setup, factor), threads)?);
     let r = match saved {
@@ -232,6 +224,32 @@ fn reference_run(
     Ok(r)
 }
 
+/// The reference saved at `path`, if there is one. A saved reference that no longer reads is
+/// an error, not a reason to spend another half hour recomputing it silently.
+fn read_reference(path: &std::path::Path) -> Result<Option<StudyReport>, Failure> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(None);
+    };
+    serde_json::from_str::<StudyReport>(&text)
+        .map(Some)
+        .map_err(|e| {
+            Failure::Usage(format!(
+                "the saved reference {} does not read as a study report ({e}); delete it to recompute",
+                path.display()
+            ))
+        })
+}
+
+/// The file name of a case's reference run: the case, the factor and, beyond 1, the search
+/// length of the studies it was run for (a reference is `factor` times that length).
+fn reference_file(tag: &str, factor: usize, length: usize) -> String {
+    if length > 1 {
+        format!("{tag}-x{factor}-l{length}.json")
+    } else {
+        format!("{tag}-x{factor}.json")
+    }
+}
+
 /// Two reference reports of one case as one: each single-index optimum the better feasible
 /// one of the two (e0 with it), then each fused optimum the one with the lower U under that
 /// e0 (its `u` and `value` rated again). The rest of the report is `old`'s.
@@ -247,10 +265,10 @@ fn merged(mut old: StudyReport, fresh: StudyReport) -> StudyReport {
             old.singles[j] = single;
         }
     }
-    let e0: Option<[f64; 5]> = (0..5)
-        .map(|j| old.singles.get(j).and_then(|o| o.as_ref()).map(|o| o.pi[j]))
-        .collect::<Option<Vec<f64>>>()
-        .and_then(|v| v.try_into().ok());
+    let e0 = (0..5).try_fold([0.0; 5], |mut e, j| {
+        e[j] = old.singles.get(j)?.as_ref()?.pi[j];
+        Some(e)
+    });
     old.e0 = e0.or(old.e0);
     let e0 = old.e0.unwrap_or([f64::NAN; 5]);
     for (mine, theirs, w) in [
@@ -298,10 +316,11 @@ fn trimmed(mut r: StudyReport) -> StudyReport {
 /// rates as saved (a change of the model's numbers would make them stale).
 pub const REFERENCE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/optima");
 
-/// Every optimum of the default search against a search at least `factor` times longer, on
-/// four road/speed pairs in symmetric and free mode. e0_j is compared directly; a fused optimum
-/// is rated by U under the reference e0 (the best single-index values known), against the
-/// reference's own fused optimum. A miss above 0.5 % is flagged.
+/// Every optimum of the default search (or of one `--length` times as long) against a search
+/// at least `factor` times longer still, on four road/speed pairs in symmetric and free mode,
+/// and against every other reference saved for the case. e0_j is compared directly; a fused
+/// optimum is rated by U under the reference e0 (the best single-index values known), against
+/// the reference's own fused optimum. A miss above 0.5 % is flagged.
 fn bench_optima(args: &[String]) -> Result<(), Failure> {
     let mut factor = 20usize;
     let mut threads = threads_available();
@@ -352,8 +371,8 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             setup.conditions.road.spectrum = parse_road(road)?;
             setup.conditions.speed_kmh = speed;
             setup.design.mode = mode;
-            // Only the study is lengthened: `reference_setup` sets its own length, 1, so the
-            // reference still keys on the case and the factor alone.
+            // The reference follows the study's length (`reference_setup`), so it stays
+            // `factor` times longer; it is saved apart from the length-1 references.
             setup.search.length = length;
             let t = Instant::now();
             let study = run_native(&setup, threads)?;
@@ -365,8 +384,21 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
                 reference_dir.as_deref(),
                 refresh,
             )?;
+            // The study is held to the best allocations known: its own references merged with
+            // those saved for the other search lengths (the evaluation ratios stay its own
+            // references').
+            let mut known = reference.clone();
+            if let Some(dir) = reference_dir.as_deref() {
+                let (lo, hi) = crate::pso::SEARCH_LENGTH;
+                for other in (lo..=hi).filter(|&l| l != length) {
+                    if let Some(r) = read_reference(&dir.join(reference_file(&tag, factor, other)))?
+                    {
+                        known = merged(known, r);
+                    }
+                }
+            }
             let secs = t.elapsed().as_secs_f64();
-            let (Some(e0), Some(e0_ref)) = (study.e0, reference.e0) else {
+            let (Some(e0), Some(e0_ref)) = (study.e0, known.e0) else {
                 return Err(Failure::Usage("a study ended without e0".into()));
             };
             let evals = |o: Option<&crate::study::Optimum>| o.map_or(0, |o| o.evaluations);
@@ -395,21 +427,23 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
                     ratio,
                 );
             }
-            for (name, o, o_ref, w) in [
+            for (name, o, o_ref, o_run, w) in [
                 (
                     "equal",
                     &study.equal,
+                    &known.equal,
                     &reference.equal,
                     study.weights_equal.w,
                 ),
                 (
                     "expert",
                     &study.expert,
+                    &known.expert,
                     &reference.expert,
                     study.weights_expert.w,
                 ),
             ] {
-                let (Some(o), Some(o_ref)) = (o, o_ref) else {
+                let (Some(o), Some(o_ref), Some(o_run)) = (o, o_ref, o_run) else {
                     continue;
                 };
                 // Both rated against the best e0 known (the better of the two runs).
@@ -420,7 +454,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
                     .certificate
                     .as_ref()
                     .map_or(f64::NAN, |c| c.spread_percent);
-                let ratio = o_ref.evaluations as f64 / o.evaluations.max(1) as f64;
+                let ratio = o_run.evaluations as f64 / o.evaluations.max(1) as f64;
                 row(name, got, best, spread, ratio);
             }
             let total = |r: &StudyReport| r.optima().map(|o| o.evaluations).sum::<usize>();

@@ -339,7 +339,7 @@ fn flags(command: &str) -> Vec<Flag> {
             flag(
                 "--length N",
                 format!(
-                    "with --optima: the studies' search length, {} to {} (the references stay as saved); default 1",
+                    "with --optima: the studies' search length, {} to {}; default 1. The reference searches are as many times longer (saved apart, as <case>-x<factor>-l<N>.json), and the studies are held to the best of every reference saved for the case, whatever its length",
                     crate::pso::SEARCH_LENGTH.0,
                     crate::pso::SEARCH_LENGTH.1
                 ),
