@@ -18,6 +18,7 @@ import { allocationTable, drawAllocationBar } from "./allocation.js";
 import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
 import { conditionText, DutyResults } from "./duty-results.js";
 import { EXTRA_INDEXES, fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
+import { SEARCH_LENGTH_MAX } from "./setup/pso.js";
 
 const ALLOCS = ["baseline", "equal", "expert"];
 const ALLOC_LABEL = { baseline: "baseline", equal: "equal weights", expert: "expert weights" };
@@ -45,8 +46,6 @@ const finite = (v) => (Number.isFinite(v) ? v : null);
 /** "driver acceleration, m/s²": an index's name without its PI number, with its unit (if any). */
 const nameWithUnit = (j) => `${INDEX_NAMES[j].split(" ").slice(1).join(" ")}${INDEX_UNITS[j] === "–" ? " (dimensionless)" : `, ${INDEX_UNITS[j]}`}`;
 const dash = "–";
-/** The longest search length the core accepts (src/pso.rs, `SEARCH_LENGTH`). */
-const SEARCH_LENGTH_MAX = 8;
 
 /**
  * What a certificate warns about, or null when the restarts agree: a restart that ended

@@ -205,9 +205,10 @@ fn reference_run(
         Some(p) => read_reference(p)?,
         None => None,
     };
-    if let (Some(r), false) = (&saved, refresh) {
-        return Ok(r.clone());
-    }
+    let saved = match (saved, refresh) {
+        (Some(r), false) => return Ok(r),
+        (saved, _) => saved,
+    };
     let fresh = trimmed(run_native(&reference_setup(setup, factor), threads)?);
     let r = match saved {
         Some(old) => merged(old, fresh),

@@ -6,6 +6,8 @@ import { h } from "../dom.js";
 
 /** The core's defaults of the `search` keys this panel sets (src/pso.rs, `SearchSettings`). */
 const SEARCH_DEFAULTS = { method: "robust", length: 1 };
+/** The longest search length the core accepts (src/pso.rs, `SEARCH_LENGTH`). */
+export const SEARCH_LENGTH_MAX = 8;
 
 export class PsoPanel {
   #ui;
@@ -29,7 +31,7 @@ export class PsoPanel {
 
   /** The search length, bound to `search.length` (1 … 8). */
   #lengthSelect() {
-    const options = Array.from({ length: 8 }, (_, k) => [String(k + 1), k === 0 ? "×1 (standard)" : `×${k + 1}`]);
+    const options = Array.from({ length: SEARCH_LENGTH_MAX }, (_, k) => [String(k + 1), k === 0 ? "×1 (standard)" : `×${k + 1}`]);
     return this.#ui.select(
       ["search", "length"],
       "Search length",
