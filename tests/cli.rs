@@ -78,21 +78,22 @@ fn bad_flags_and_values_print_one_line_and_exit_2() {
     }
 }
 
+/// A study small enough for a CLI test: 6 particles, 4 generations.
+const TINY_STUDY: &[&str] = &[
+    "study",
+    "--particles",
+    "6",
+    "--iterations",
+    "4",
+    "--threads",
+    "2",
+];
+
 #[test]
 fn study_json_carries_the_report_keys() {
     let path = std::env::temp_dir().join(format!("trackride-cli-{}.json", std::process::id()));
     let p = path.to_str().unwrap();
-    let (code, out, err) = trackride(&[
-        "study",
-        "--particles",
-        "6",
-        "--iterations",
-        "4",
-        "--threads",
-        "2",
-        "--json",
-        p,
-    ]);
+    let (code, out, err) = trackride(&[TINY_STUDY, &["--json", p]].concat());
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("Table 3") && out.contains("e0 (single-index optima)"));
     let v: serde_json::Value =
@@ -108,6 +109,26 @@ fn study_json_carries_the_report_keys() {
     assert!(
         v.get("sweep").is_some_and(|s| s.is_null()),
         "no sweep unless asked"
+    );
+}
+
+/// An extra index's search has a certificate like the paper's seven, and the CLI's
+/// certificate table prints it between the five and the fused two.
+#[test]
+fn the_certificate_table_lists_the_extra_indexes_searches() {
+    let (code, out, err) = trackride(&[TINY_STUDY, &["--extra", "aw"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let table = &out[out.find("\ncertificate:").expect("a certificate table")..];
+    let runs: Vec<&str> = table
+        .lines()
+        .skip_while(|l| !l.starts_with("run "))
+        .skip(1)
+        .take_while(|l| !l.starts_with("evaluations in all searches"))
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert_eq!(
+        runs,
+        ["PI1", "PI2", "PI3", "PI4", "PI5", "a_w", "equal", "expert"]
     );
 }
 

@@ -156,10 +156,12 @@ export class Results {
       this.#seen[name] = value;
       return true;
     };
-    const certKey = RUNS.map((_, r) => {
-      const c = this.#optimum(report, r)?.certificate;
-      return c ? `${c.best}:${c.worst}:${c.search_evaluations}:${c.polish_evaluations}` : "-";
-    }).join(",");
+    const certKey = this.#searches(report)
+      .map(({ o }) => {
+        const c = o?.certificate;
+        return c ? `${c.best}:${c.worst}:${c.search_evaluations}:${c.polish_evaluations}` : "-";
+      })
+      .join(",");
     if (sig("cert", certKey)) this.#renderCertificates(report);
     if (sig("table3", Boolean(report.table3))) this.#renderTable3(report);
     const haveBoth = Boolean(report.equal && report.expert);
@@ -196,6 +198,18 @@ export class Results {
 
   #optimum(report, r) {
     return r < 5 ? report.singles[r] : r === 5 ? report.equal : report.expert;
+  }
+
+  /**
+   * Every search of `report` that carries a certificate, in the study's order: the five e0,
+   * the extra indexes' e0 (ride metrics the set-up adds), the two fused. `run` is the row's
+   * data-run key, `what` how the banner names it.
+   */
+  #searches(report) {
+    const index = (j) => ({ run: RUNS[j], head: INDEX_SHORT[j], sub: `e0: ${INDEX_NAMES[j].split(" ").slice(1).join(" ")}`, what: `e0 of ${INDEX_SHORT[j]}`, o: report?.singles?.[j] });
+    const extra = (key, k) => ({ run: key, head: EXTRA_INDEXES[key].short, sub: `e0: ${EXTRA_INDEXES[key].name.split(" ").slice(1).join(" ")}`, what: `e0 of ${EXTRA_INDEXES[key].short}`, o: report?.extra_singles?.[k] });
+    const fused = (k) => ({ run: k, head: k, sub: "fused (U)", what: `${k} weights`, o: report?.[k] });
+    return [...INDEX_SHORT.map((_, j) => index(j)), ...(report?.extra_indexes ?? []).map(extra), fused("equal"), fused("expert")];
   }
 
   // --------------------------------------------------------------- skeleton ---
@@ -457,16 +471,19 @@ export class Results {
     );
 
     // Every search's certificate counts for the banner: e0 feeds U, so a missed e0 skews this optimum too.
-    const bad = report ? RUNS.map((_, r) => [r, certWarning(this.#optimum(report, r)?.certificate)]).filter(([, w]) => w) : [];
+    const searches = report ? this.#searches(report) : [];
+    const bad = searches.filter(({ o }) => certWarning(o?.certificate));
     // Always on screen with the same reserved height, so its verdict arriving moves nothing.
-    const certs = report ? RUNS.map((_, r) => this.#optimum(report, r)?.certificate).filter(Boolean) : [];
+    const certs = searches.map(({ o }) => o?.certificate).filter(Boolean);
+    const length = report?.setup?.search?.length ?? 1;
+    const remedy = report?.setup?.search?.method !== "paper" && length < SEARCH_LENGTH_MAX ? `run it again with a longer search (the button under the search certificates, ×${Math.min(2 * length, SEARCH_LENGTH_MAX)})` : "raise the particles or iterations and run again";
     this.#el.banner.classList.toggle("bad", bad.length > 0);
     this.#el.banner.textContent = bad.length
-      ? `⚠ ${bad.length} of the searches may have missed their optimum, their restarts ending more than ${SPREAD_WARNING_PERCENT} % apart or infeasible: ${bad.map(([r]) => (r < 5 ? `e0 of ${INDEX_SHORT[r]}` : `${RUNS[r]} weights`)).join(", ")}. Every fused optimum rests on e0: raise the particles or iterations and run again (search certificates below).`
+      ? `⚠ ${bad.length} of the searches may have missed their optimum, their restarts ending more than ${SPREAD_WARNING_PERCENT} % apart or infeasible: ${bad.map(({ what }) => what).join(", ")}. Every fused optimum rests on e0: ${remedy}.`
       : certs.length === 0
         ? "Search certificates: each search's independent restarts are compared as it ends."
         : certs.every((c) => c.restarts > 1)
-          ? `✓ ${certs.length === RUNS.length ? "Every search's" : `So far, ${certs.length} searches'`} restarts agree within ${SPREAD_WARNING_PERCENT} %.`
+          ? `✓ ${certs.length === searches.length ? "Every search's" : `So far, ${certs.length} searches'`} restarts agree within ${SPREAD_WARNING_PERCENT} %.`
           : `${certs.length} search${certs.length === 1 ? "" : "es"} ran one swarm each (paper method): no restarts to compare.`;
     this.#el.copyLink.disabled = !report?.setup;
   }
@@ -555,16 +572,15 @@ export class Results {
   /** One row per search: its restarts' best and worst, spread, evaluations, polish, verdict. */
   #renderCertificates(report) {
     const body = h("tbody");
-    RUNS.forEach((name, r) => {
-      const o = report ? this.#optimum(report, r) : null;
+    this.#searches(report).forEach(({ run, head, sub, o }) => {
       const c = o?.certificate;
       const warn = certWarning(c);
       const td = (key, text, cls = "num") => h("td", { class: cls, "data-cert": key }, c ? text : dash);
       body.append(
         h(
           "tr",
-          { "data-run": name, class: warn ? "cert-bad" : null },
-          h("th", { scope: "row" }, r < 5 ? INDEX_SHORT[r] : RUNS[r], h("span", { class: "index-name" }, r < 5 ? `e0: ${INDEX_NAMES[r].split(" ").slice(1).join(" ")}` : "fused (U)")),
+          { "data-run": run, class: warn ? "cert-bad" : null },
+          h("th", { scope: "row" }, head, h("span", { class: "index-name" }, sub)),
           h("td", { class: "num", "data-cert": "value" }, o ? fmt(o.value) : dash),
           td("restarts", c ? String(c.restarts) : ""),
           td("best", c ? fmt(c.best) : ""),
@@ -598,7 +614,7 @@ export class Results {
     if (!report) return null;
     const search = report.setup?.search;
     const length = search?.length ?? 1;
-    const warns = RUNS.some((_, r) => certWarning(this.#optimum(report, r)?.certificate));
+    const warns = this.#searches(report).some(({ o }) => certWarning(o?.certificate));
     if (!this.#searchLonger || !warns || search?.method === "paper" || length >= SEARCH_LENGTH_MAX) return null;
     const next = Math.min(2 * length, SEARCH_LENGTH_MAX);
     const button = h("button", { type: "button", id: "search-longer", disabled: this.#running, onclick: () => this.#searchLonger(next) }, `Search again, ×${next} longer`);

@@ -279,12 +279,14 @@ pub struct StudyReport {
 }
 
 impl StudyReport {
-    /// The paper's seven optima in run order: PI1..PI5's single-index ones, then equal and
-    /// expert weights (the extra indexes' optima are in `extra_singles`).
+    /// Every optimum in run order: PI1..PI5's single-index ones, the extra indexes' (the
+    /// ride metrics a setup adds, in `extra_singles`), then equal and expert weights. The
+    /// CLI's certificate table and evaluation totals count them all.
     pub fn optima(&self) -> impl Iterator<Item = &Optimum> {
         self.singles
             .iter()
             .flatten()
+            .chain(self.extra_singles.iter().flatten())
             .chain(self.equal.iter())
             .chain(self.expert.iter())
     }

@@ -61,6 +61,15 @@ test("ride metrics: quick check, ride-limit table and obstacle chart", async (t)
     assert.equal(Number(last[1]), Number(report.table3.extra[0].equal.toPrecision(4)));
     const e0 = await page.$eval('#e0-table tr[data-extra="aw"] td', (td) => td.textContent);
     assert.equal(Number(e0), Number(report.e0_extra[0].toPrecision(4)));
+    // The a_w search has a certificate row of its own, after the five and before the fused two.
+    await until(page, () => document.querySelectorAll("#cert-table tbody tr").length === 8);
+    const runs = await page.$$eval("#cert-table tbody tr", (trs) => trs.map((tr) => tr.dataset.run));
+    assert.deepEqual(runs, ["PI1", "PI2", "PI3", "PI4", "PI5", "aw", "equal", "expert"]);
+    const c = report.extra_singles[0].certificate;
+    const restarts = await page.$eval('#cert-table tr[data-run="aw"] td[data-cert="restarts"]', (td) => td.textContent);
+    assert.equal(Number(restarts), c.restarts);
+    const best = await page.$eval('#cert-table tr[data-run="aw"] td[data-cert="best"]', (td) => td.textContent);
+    assert.equal(Number(best), Number(c.best.toPrecision(4)));
   });
 
   await t.test("the obstacle chart has pixels", async () => {
