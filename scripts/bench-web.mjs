@@ -7,7 +7,8 @@
 //   node scripts/bench-web.mjs [--runs N] [--no-native] [--json FILE]
 //
 // First it times the steady evaluator in one Web Worker (fast, a generation at once, and the
-// reference per-harmonic sum) against the native CLI's `bench --quick`.
+// reference per-harmonic sum) against the native CLI's `bench --quick --wall` (the same wall
+// clock as the page's; `bench --quick`, per CPU second, is printed beside it).
 // Targets: wasm evaluate ≥ 60 % of native; default study ≤ 8 s on 2 workers (the median of
 // --runs, default 3), no main-thread task over 50 ms. A JSON summary goes to FILE (default
 // target/bench-web.json).
@@ -35,12 +36,20 @@ let wasmRates = null;
 let nativeRates = null;
 
 const BIN = path.join(ROOT, "target/release/trackride");
-/** The native CLI's steady `evaluate` rate (`bench --quick`, per CPU second). */
+/**
+ * The native CLI's steady `evaluate` rate per CPU second (`bench --quick`) and per wall second
+ * (`bench --quick --wall`): the page can time its wasm by the wall clock only, so the ratio
+ * holds it against native on the same clock; the CPU figure, which a busy machine distorts
+ * less, is printed beside it.
+ */
 function nativeEvaluatePerS() {
   if (!existsSync(BIN)) execFileSync("cargo", ["build", "--release", "--quiet"], { cwd: ROOT, stdio: "inherit" });
-  const quick = execFileSync(BIN, ["bench", "--quick"], { cwd: ROOT, encoding: "utf8" });
-  const m = quick.match(/steady-state evaluate[^:]*: (\d+) evaluations/);
-  return m ? Number(m[1]) : null;
+  const rate = (extra) => {
+    const quick = execFileSync(BIN, ["bench", "--quick", ...extra], { cwd: ROOT, encoding: "utf8" });
+    const m = quick.match(/steady-state evaluate[^:]*: (\d+) evaluations/);
+    return m ? Number(m[1]) : null;
+  };
+  return { cpu: rate([]), wall: rate(["--wall"]) };
 }
 // Native is timed just before the browser starts and again after it closes, and the higher
 // rate is the one the wasm rate is held against: a slow spell of a shared machine then
@@ -157,11 +166,14 @@ try {
 let nativeStudy = null;
 if (native) {
   const after = nativeEvaluatePerS();
-  const best = Math.max(nativeBefore ?? 0, after ?? 0);
-  nativeRates = best > 0 ? { evaluate_per_s: best, before_per_s: nativeBefore, after_per_s: after } : null;
+  const higher = (k) => Math.max(nativeBefore?.[k] ?? 0, after?.[k] ?? 0) || null;
+  const [perWall, cpu] = [higher("wall"), higher("cpu")];
+  nativeRates = perWall ? { evaluate_per_s: perWall, per_cpu_s: cpu, before: nativeBefore, after } : null;
   if (nativeRates && wasmRates) {
-    const ratio = wasmRates.evaluate_per_s / nativeRates.evaluate_per_s;
-    console.log(`bench-web: native steady evaluate ${nativeRates.evaluate_per_s}/s (per CPU second, best of 5 windows; the higher of ${nativeBefore}/s before the browser and ${after}/s after); wasm/native ${(100 * ratio).toFixed(0)} % (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"})`);
+    const ratio = wasmRates.evaluate_per_s / perWall;
+    console.log(
+      `bench-web: native steady evaluate ${perWall}/s per wall second (the higher of ${nativeBefore?.wall}/s before the browser and ${after?.wall}/s after), ${cpu}/s per CPU second (${nativeBefore?.cpu}, ${after?.cpu}); wasm/native ${(100 * ratio).toFixed(0)} % on the wall clock (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"}), ${cpu ? (100 * (wasmRates.evaluate_per_s / cpu)).toFixed(0) : "–"} % of the CPU-second rate`,
+    );
   }
   const out = execFileSync(BIN, ["study", ...(duty ? ["--duty", dutyFile] : [])], { cwd: ROOT, encoding: "utf8" });
   const wall = out.match(/wall time ([\d.]+) s on (\d+) thread/);

@@ -23,23 +23,37 @@ fn thread_cpu_s() -> Option<f64> {
 /// Windows each rate is measured over; [`rate`] and [`rates`] keep the best.
 const WINDOWS: usize = 8;
 
+/// Which clock a rate is per second of.
+#[derive(Clone, Copy, PartialEq)]
+enum Clock {
+    /// This thread's CPU time where measurable (a busy machine does not distort it).
+    Cpu,
+    /// Wall time, as the page can only time its wasm (`bench --wall`, for `scripts/bench-web`'s
+    /// like-for-like ratio).
+    Wall,
+}
+
 /// Calls `f` (which does `per_call` evaluations) for at least `min_s` and returns the
-/// evaluations per second of one core: per CPU second of this thread where measurable, the
-/// best of [`WINDOWS`] windows ([`crate::timing::best_rates`] says why).
-fn rate(min_s: f64, per_call: usize, f: &mut dyn FnMut()) -> f64 {
-    rates(min_s, &mut [(per_call, f)])[0]
+/// evaluations per second of one core, per second of `clock`, the best of [`WINDOWS`]
+/// windows ([`crate::timing::best_rates`] says why).
+fn rate(clock: Clock, min_s: f64, per_call: usize, f: &mut dyn FnMut()) -> f64 {
+    rates(clock, min_s, &mut [(per_call, f)])[0]
 }
 
 /// [`rate`] of several calls, their windows taken in turn over `min_s` in all.
-fn rates(min_s: f64, calls: &mut [(usize, &mut dyn FnMut())]) -> Vec<f64> {
+fn rates(clock: Clock, min_s: f64, calls: &mut [(usize, &mut dyn FnMut())]) -> Vec<f64> {
     let start = Instant::now();
     let window_s = min_s / (WINDOWS * calls.len()) as f64;
+    let cpu = || match clock {
+        Clock::Cpu => thread_cpu_s(),
+        Clock::Wall => None,
+    };
     crate::timing::best_rates(
         WINDOWS,
         window_s,
         calls,
         &|| start.elapsed().as_secs_f64(),
-        &thread_cpu_s,
+        &cpu,
     )
 }
 
@@ -59,15 +73,18 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
         return bench_optima(args);
     }
     let mut quick = false;
+    let mut clock = Clock::Cpu;
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {
             Long("quick") => quick = true,
+            Long("wall") => clock = Clock::Wall,
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
     }
     println!(
-        "rates: evaluations per CPU second of one core, the best of {WINDOWS} windows, the evaluators' windows taken in turn"
+        "rates: evaluations per {} second of one core, the best of {WINDOWS} windows, the evaluators' windows taken in turn",
+        if clock == Clock::Wall { "wall" } else { "CPU" }
     );
     let v = Vehicle::default();
     let ev = Evaluator::new(&v, &Conditions::default(), &Constraints::default())?;
@@ -98,6 +115,7 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
     );
     let n = generation.len();
     let r = rates(
+        clock,
         8.0,
         &mut [
             (1, &mut reference),
@@ -119,7 +137,7 @@ pub fn bench(args: &[String]) -> Result<(), Failure> {
         verdict(batch >= 12_000.0),
         batch / reference
     );
-    let time = rate(2.0, 1, &mut || {
+    let time = rate(clock, 2.0, 1, &mut || {
         let _ = ev.simulate(&a, 0);
     });
     println!("time-domain simulate:  {time:.1} simulations/s (one core; target ≥ 100)");

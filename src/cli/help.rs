@@ -317,6 +317,10 @@ fn flags(command: &str) -> Vec<Flag> {
         "bench" => vec![
             flag("--quick", "the evaluator rates only, without the default study's wall time"),
             flag(
+                "--wall",
+                "rates per wall second instead of per CPU second of the thread, as the page times its wasm (scripts/bench-web compares the two on this clock)",
+            ),
+            flag(
                 "--optima",
                 "instead: every optimum of the default search against a search --factor times longer, on four roads in symmetric and free mode",
             ),
