@@ -1,5 +1,6 @@
 //! wasm-bindgen bindings: the page's and the workers' door into the core. No physics here:
-//! each function converts JS values with serde-wasm-bindgen, calls the core and converts back.
+//! each function converts JS values with serde-wasm-bindgen, calls the core and converts back
+//! (a particle job's output travels as one `Float64Array` instead: src/study/wire.rs).
 //!
 //! Errors reach JS as tagged plain objects, one shape per kind of [`Error`]:
 //! `{kind: "input", field, message}` for input the core refuses (the page shows it next to
@@ -240,8 +241,16 @@ impl Study {
         to_js(&self.driver.next_jobs(max_per_job))
     }
 
+    /// Takes a job's output: a particle job's as [`Runner::run`]'s `Float64Array`
+    /// ([`crate::study::encode_indexes`]), any other as the object it returned.
     pub fn complete(&mut self, id: f64, output: JsValue) -> Result<(), JsValue> {
-        let output: JobOutput = from_page(output, "job output")?;
+        let output: JobOutput = match output.dyn_into::<js_sys::Float64Array>() {
+            Ok(wire) => JobOutput::Indexes {
+                indexes: crate::study::decode_indexes(&wire.to_vec())
+                    .map_err(|e| fault(format!("the page sent a malformed job output: {e}")))?,
+            },
+            Err(object) => from_page(object, "job output")?,
+        };
         // The driver refuses only outputs that do not fit the job it issued: a bug, not input.
         self.driver
             .complete(id as u64, output)
@@ -317,7 +326,13 @@ impl Runner {
             .as_ref()
             .ok_or_else(|| fault("Runner.run before Runner.set_setup"))?;
         let job: Job = from_page(job, "job")?;
-        to_js(&self.runner.run(setup, &job).map_err(input_error)?)
+        match self.runner.run(setup, &job).map_err(input_error)? {
+            // The bulk of a study's messages: one flat array (src/study/wire.rs says why).
+            JobOutput::Indexes { indexes } => {
+                Ok(js_sys::Float64Array::from(&crate::study::encode_indexes(&indexes)[..]).into())
+            }
+            other => to_js(&other),
+        }
     }
 }
 

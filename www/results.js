@@ -476,7 +476,7 @@ export class Results {
     // Always on screen with the same reserved height, so its verdict arriving moves nothing.
     const certs = searches.map(({ o }) => o?.certificate).filter(Boolean);
     const length = report?.setup?.search?.length ?? 1;
-    const remedy = report?.setup?.search?.method !== "paper" && length < SEARCH_LENGTH_MAX ? `run it again with a longer search (the button under the search certificates, ×${Math.min(2 * length, SEARCH_LENGTH_MAX)})` : "raise the particles or iterations and run again";
+    const remedy = report?.setup?.search?.method !== "paper" && length < SEARCH_LENGTH_MAX ? `search ×${Math.min(2 * length, SEARCH_LENGTH_MAX)} longer (the button under the search certificates)` : "raise the particles or iterations and run again (search certificates below)";
     this.#el.banner.classList.toggle("bad", bad.length > 0);
     this.#el.banner.textContent = bad.length
       ? `⚠ ${bad.length} of the searches may have missed their optimum, their restarts ending more than ${SPREAD_WARNING_PERCENT} % apart or infeasible: ${bad.map(({ what }) => what).join(", ")}. Every fused optimum rests on e0: ${remedy}.`

@@ -2,6 +2,7 @@
 // plan is built once per study. Protocol (all messages are plain objects):
 //   in:  {type: "init", module?}                     -> out {type: "ready"} | {type: "fatal", message}
 //   in:  {type: "job", task, job, setup?}            -> out {type: "done", task, output, ms}
+//        (a particle job's `output` is a Float64Array, handed over: src/study/wire.rs)
 //   in:  {type: "simulate", task, setup, allocation, method} -> out {type: "done", task, output, ms}
 //   in:  {type: "ride", task, op, setup, args}        -> out {type: "done", task, output, ms} (ride.js)
 //   in:  {type: "front", task, positions, setup?}  -> out {type: "done", task, output, ms} (the
@@ -63,7 +64,9 @@ function handle(msg) {
     } else {
       output = simulate(msg.setup, msg.allocation ?? null, msg.method);
     }
-    postMessage({ type: "done", task: msg.task, output, ms: performance.now() - t0 });
+    // A particle job's output is one Float64Array (src/study/wire.rs): handed over, not copied.
+    const transfer = output instanceof Float64Array ? [output.buffer] : [];
+    postMessage({ type: "done", task: msg.task, output, ms: performance.now() - t0 }, transfer);
   } catch (e) {
     postMessage({ type: "failed", task: msg.task, error: toWire(e) });
   }

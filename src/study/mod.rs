@@ -13,12 +13,14 @@
 //! searches re-run against the corrected e0); then the response histories and the sweep.
 //!
 //! Files: `job` (the unit of work and its runner), `report` (what a study produces),
-//! `driver` (the state machine), `native` (loops that pump the driver here).
+//! `driver` (the state machine), `native` (loops that pump the driver here), `wire` (a
+//! particle job's output as one flat array, for the page's workers).
 
 mod driver;
 mod job;
 mod native;
 mod report;
+mod wire;
 
 pub use driver::{
     evaluations_at_most, single_index_swarms, Phase, Progress, RunState, StageProgress,
@@ -33,3 +35,4 @@ pub use report::{
     RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
     SPREAD_WARNING_PERCENT,
 };
+pub use wire::{decode_indexes, encode_indexes};
