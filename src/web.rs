@@ -242,13 +242,11 @@ impl Study {
     }
 
     /// Takes a job's output: a particle job's as [`Runner::run`]'s `Float64Array`
-    /// ([`crate::study::encode_indexes`]), any other as the object it returned.
+    /// ([`crate::study::encode_output`]), any other as the object it returned.
     pub fn complete(&mut self, id: f64, output: JsValue) -> Result<(), JsValue> {
         let output: JobOutput = match output.dyn_into::<js_sys::Float64Array>() {
-            Ok(wire) => JobOutput::Indexes {
-                indexes: crate::study::decode_indexes(&wire.to_vec())
-                    .map_err(|e| fault(format!("the page sent a malformed job output: {e}")))?,
-            },
+            Ok(wire) => crate::study::decode_output(&wire.to_vec())
+                .map_err(|e| fault(format!("the page sent a malformed job output: {e}")))?,
             Err(object) => from_page(object, "job output")?,
         };
         // The driver refuses only outputs that do not fit the job it issued: a bug, not input.
@@ -326,12 +324,11 @@ impl Runner {
             .as_ref()
             .ok_or_else(|| fault("Runner.run before Runner.set_setup"))?;
         let job: Job = from_page(job, "job")?;
-        match self.runner.run(setup, &job).map_err(input_error)? {
-            // The bulk of a study's messages: one flat array (src/study/wire.rs says why).
-            JobOutput::Indexes { indexes } => {
-                Ok(js_sys::Float64Array::from(&crate::study::encode_indexes(&indexes)[..]).into())
-            }
-            other => to_js(&other),
+        let output = self.runner.run(setup, &job).map_err(input_error)?;
+        // The bulk of a study's messages: one flat array (src/study/wire.rs says why).
+        match crate::study::encode_output(&output) {
+            Some(wire) => Ok(js_sys::Float64Array::from(&wire[..]).into()),
+            None => to_js(&output),
         }
     }
 }

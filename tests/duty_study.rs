@@ -150,3 +150,22 @@ fn a_link_carries_the_duty_cycle() {
     let plain = serde_json::to_string(&Setup::default()).unwrap();
     assert!(!plain.contains("duty"));
 }
+
+/// The page's workers send a duty job's output (each condition's indexes, then the
+/// mission's) as one flat array; a duty study whose every such output went through it is
+/// the serial study, bit for bit.
+#[test]
+fn a_duty_study_through_the_wire_form_is_the_same_study() {
+    let mut setup = common::tiny_setup();
+    setup.duty = Some(DutyCycle {
+        conditions: vec![gobi_scaled(1.0, 2.0), gobi_scaled(0.5, 1.0)],
+        aggregate: trackride::duty::DEFAULT_AGGREGATE,
+    });
+    let (report, wired) = common::study_through_the_wire(&setup);
+    assert!(wired > 10, "only {wired} jobs went through the wire form");
+    assert!(report.duty.is_some());
+    assert_eq!(
+        serde_json::to_string(&report).unwrap(),
+        serde_json::to_string(&run_serial(&setup).unwrap()).unwrap()
+    );
+}

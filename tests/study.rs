@@ -423,33 +423,14 @@ case! {
     /// The page's workers send a particle job's output as one flat array (the wire form);
     /// a study whose every such output went through it is the serial study, bit for bit.
     fn a_study_through_the_wire_form_is_the_same_study() {
-        use trackride::study::{decode_indexes, encode_indexes, JobOutput, JobRunner, StudyDriver};
         let mut setup = common::tiny_setup();
         setup.version = 2;
         setup.extra.indexes = vec![trackride::indexes::ExtraIndex::Aw];
-        let mut driver = StudyDriver::new(&setup).unwrap();
-        let mut runner = JobRunner::new();
-        let mut wired = 0;
-        while !driver.is_finished() {
-            let jobs = driver.next_jobs(3);
-            assert!(!jobs.is_empty(), "the study stalled");
-            for job in jobs {
-                let out = match runner.run(&setup, &job).unwrap() {
-                    JobOutput::Indexes { indexes } => {
-                        wired += 1;
-                        JobOutput::Indexes {
-                            indexes: decode_indexes(&encode_indexes(&indexes)).unwrap(),
-                        }
-                    }
-                    other => other,
-                };
-                driver.complete(job.id, out).unwrap();
-            }
-        }
+        let (report, wired) = common::study_through_the_wire(&setup);
         assert!(wired > 10, "only {wired} jobs went through the wire form");
         let direct = run_serial(&setup).unwrap();
         assert_eq!(
-            serde_json::to_string(&driver.report()).unwrap(),
+            serde_json::to_string(&report).unwrap(),
             serde_json::to_string(&direct).unwrap()
         );
     }

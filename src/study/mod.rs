@@ -35,4 +35,4 @@ pub use report::{
     RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
     SPREAD_WARNING_PERCENT,
 };
-pub use wire::{decode_indexes, encode_indexes};
+pub use wire::{decode_output, encode_output};

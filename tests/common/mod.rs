@@ -119,3 +119,29 @@ pub fn proptest_seed() -> proptest::test_runner::RngSeed {
 /// The property tests' seed when `PROPTEST_RNG_SEED` is not set.
 #[cfg(not(target_arch = "wasm32"))]
 pub const PROPTEST_DEFAULT_SEED: u64 = 20_261_215;
+
+/// A study pumped as the page's workers pump it: every particle job's output goes through
+/// the wire form (`encode_output`, then `decode_output`), the others as they are. Returns the
+/// report and how many outputs went through the wire.
+pub fn study_through_the_wire(setup: &Setup) -> (StudyReport, usize) {
+    use trackride::study::{decode_output, encode_output, JobRunner, StudyDriver};
+    let mut driver = StudyDriver::new(setup).unwrap();
+    let mut runner = JobRunner::new();
+    let mut wired = 0;
+    while !driver.is_finished() {
+        let jobs = driver.next_jobs(3);
+        assert!(!jobs.is_empty(), "the study stalled");
+        for job in jobs {
+            let out = runner.run(setup, &job).unwrap();
+            let out = match encode_output(&out) {
+                Some(wire) => {
+                    wired += 1;
+                    decode_output(&wire).unwrap()
+                }
+                None => out,
+            };
+            driver.complete(job.id, out).unwrap();
+        }
+    }
+    (driver.report(), wired)
+}
