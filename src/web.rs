@@ -236,9 +236,16 @@ impl Study {
         })
     }
 
-    /// Jobs that can start now, each with at most `max_per_job` allocations.
+    /// Jobs that can start now, each with at most `max_per_job` allocations, as the page
+    /// carries them ([`PageJob`]).
     pub fn next_jobs(&mut self, max_per_job: usize) -> Result<JsValue, JsValue> {
-        to_js(&self.driver.next_jobs(max_per_job))
+        let jobs = self.driver.next_jobs(max_per_job);
+        to_js(
+            &jobs
+                .iter()
+                .map(PageJob::new)
+                .collect::<Result<Vec<_>, _>>()?,
+        )
     }
 
     /// Takes a job's output: a particle job's as [`Runner::run`]'s `Float64Array`
@@ -295,6 +302,46 @@ impl Study {
     }
 }
 
+/// A study job as the page carries it from the driver's worker to a pool worker: what the
+/// main thread reads (budgets, step names) beside the job itself as JSON text. Each job holds
+/// its run conditions (and a duty job its duty cycle), and as an object it cost a conversion
+/// at each end and a structured clone at each hop; one string clones as one block.
+/// `serde_json` writes every `f64` in its shortest round-trip form and (`float_roundtrip`)
+/// reads it back correctly rounded, so the worker rates exactly the driver's allocations.
+#[derive(Serialize, serde::Deserialize)]
+struct PageJob {
+    id: u64,
+    label: String,
+    /// The task's kind: `indexes`, `responses` or `duty_indexes`.
+    kind: String,
+    allocation_count: usize,
+    /// Conditions each allocation is rated in (a duty job's; 1 otherwise).
+    condition_count: usize,
+    json: String,
+}
+
+impl PageJob {
+    fn new(job: &Job) -> Result<PageJob, JsValue> {
+        use crate::study::Task;
+        let (kind, allocation_count, condition_count) = match &job.task {
+            Task::Indexes { allocations, .. } => ("indexes", allocations.len(), 1),
+            Task::Responses { .. } => ("responses", 1, 1),
+            Task::DutyIndexes { duty, allocations } => {
+                ("duty_indexes", allocations.len(), duty.conditions.len())
+            }
+        };
+        Ok(PageJob {
+            id: job.id,
+            label: job.label.clone(),
+            kind: kind.to_string(),
+            allocation_count,
+            condition_count,
+            json: serde_json::to_string(job)
+                .map_err(|e| fault(format!("a job could not be written as JSON: {e}")))?,
+        })
+    }
+}
+
 /// A worker's evaluator: runs jobs, keeping the last road's plan between them.
 #[wasm_bindgen]
 pub struct Runner {
@@ -323,7 +370,9 @@ impl Runner {
             .setup
             .as_ref()
             .ok_or_else(|| fault("Runner.run before Runner.set_setup"))?;
-        let job: Job = from_page(job, "job")?;
+        let page: PageJob = from_page(job, "job")?;
+        let job: Job = serde_json::from_str(&page.json)
+            .map_err(|e| fault(format!("the page sent a malformed job: {e}")))?;
         let output = self.runner.run(setup, &job).map_err(input_error)?;
         // The bulk of a study's messages: one flat array (src/study/wire.rs says why).
         match crate::study::encode_output(&output) {

@@ -161,7 +161,7 @@ const calibrate = throttle(async () => {
       // A study started meanwhile owns the workers (and their set-up) now.
       if (current?.status === "running") return;
       const { ms } = await pool.run(job, { step: `timing the cost estimate (${jobStep(job)})`, budgetMs: jobBudgetMs(job) });
-      best = Math.min(best, ms / job.task.allocations.length);
+      best = Math.min(best, ms / job.allocation_count);
     }
     rate = 1000 / Math.max(best, 1e-6);
     rateKey = key;

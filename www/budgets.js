@@ -27,17 +27,16 @@ export const budgets = {
 
 /** The budget of a study job (search evaluations or a response simulation), in ms. */
 export function jobBudgetMs(job) {
-  if (job.task.kind === "responses") return budgets.simulationMs;
+  if (job.kind === "responses") return budgets.simulationMs;
   // A duty-cycle job rates each allocation once per condition.
-  const conditions = job.task.kind === "duty_indexes" ? job.task.duty.conditions.length : 1;
-  return budgets.jobMs + budgets.perAllocationMs * job.task.allocations.length * conditions;
+  return budgets.jobMs + budgets.perAllocationMs * job.allocation_count * job.condition_count;
 }
 
 /** What a study job does, in words, for a timeout message. */
 export function jobStep(job) {
-  if (job.task.kind === "responses") return `the response simulation (${job.label})`;
+  if (job.kind === "responses") return `the response simulation (${job.label})`;
   if (job.label.startsWith("sweep")) return `the sweep point ${job.label}`;
-  const n = job.task.allocations.length;
+  const n = job.allocation_count;
   // The finish stage's "duty cycle conditions" job: the final designs in every condition.
   if (job.label.startsWith("duty")) return `rating ${n} designs in every condition of the duty cycle`;
   return `evaluating ${n} allocation${n === 1 ? "" : "s"} for the ${job.label} search`;

@@ -2,6 +2,8 @@
 // plan is built once per study. Protocol (all messages are plain objects):
 //   in:  {type: "init", module?}                     -> out {type: "ready"} | {type: "fatal", message}
 //   in:  {type: "job", task, job, setup?}            -> out {type: "done", task, output, ms}
+//        (`job` as Study.next_jobs gives it: id, label, kind, allocation_count,
+//        condition_count and the job itself as JSON text, src/web.rs's PageJob)
 //        (a particle job's `output` is a Float64Array, handed over: src/study/wire.rs)
 //   in:  {type: "simulate", task, setup, allocation, method} -> out {type: "done", task, output, ms}
 //   in:  {type: "ride", task, op, setup, args}        -> out {type: "done", task, output, ms} (ride.js)
