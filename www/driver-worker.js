@@ -5,6 +5,8 @@
 // Protocol (plain objects):
 //   in:  {type: "init", module?}           -> out {type: "ready"} | {type: "fatal", message}
 //   in:  {type: "call", req, op, args}     -> out {type: "reply", req, value} | {type: "reply", req, error}
+// (a job is src/web.rs's PageJob, its JSON text beside the fields the page reads; a particle
+// job's `output` is a Float64Array, src/study/wire.rs)
 // ops: start {setup, chunk} -> {jobs, progress}; complete {id, output} -> {jobs, progress,
 //   finished}; cancel -> {progress}; snapshot -> {report, json}; probe {setup, count} -> jobs
 //   (the first jobs of a fresh study, for the cost estimate; the study is dropped);
