@@ -1,6 +1,7 @@
 //! wasm-bindgen bindings: the page's and the workers' door into the core. No physics here:
 //! each function converts JS values with serde-wasm-bindgen, calls the core and converts back
-//! (a particle job's output travels as one `Float64Array` instead: src/study/wire.rs).
+//! (the study's jobs travel as JSON text, [`PageJob`], and a particle job's output as one
+//! `Float64Array`, src/study/wire.rs: both are most of a study's messages).
 //!
 //! Errors reach JS as tagged plain objects, one shape per kind of [`Error`]:
 //! `{kind: "input", field, message}` for input the core refuses (the page shows it next to

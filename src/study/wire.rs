@@ -249,27 +249,17 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("job output"));
-        let mut bad_count = wire.clone();
-        bad_count[1] = 2.5;
-        assert!(decode_output(&bad_count).is_err());
-        let mut bad_kind = wire.clone();
-        bad_kind[0] = 2.0;
-        assert!(decode_output(&bad_kind)
-            .unwrap_err()
-            .to_string()
-            .contains("kind"));
-        let mut bad_groups = wire.clone();
-        bad_groups[3] = 2.0;
-        assert!(decode_output(&bad_groups).is_err());
-        let mut bad_flag = wire.clone();
-        bad_flag[4 + 7] = 0.5;
-        assert!(decode_output(&bad_flag)
-            .unwrap_err()
-            .to_string()
-            .contains("ride flag"));
-        let mut bad_hits = wire;
-        bad_hits[4 + 10 + 12] = -1.0;
-        assert!(decode_output(&bad_hits).is_err());
+        // The error for `wire` with entry `at` set to `value` (it must be refused).
+        let refusal = |at: usize, value: f64| {
+            let mut w = wire.clone();
+            w[at] = value;
+            decode_output(&w).unwrap_err().to_string()
+        };
+        refusal(1, 2.5);
+        assert!(refusal(0, 2.0).contains("kind"));
+        refusal(3, 2.0);
+        assert!(refusal(4 + 7, 0.5).contains("ride flag"));
+        refusal(4 + 10 + 12, -1.0);
         assert!(decode_output(&[]).is_err());
         assert!(decode_output(&[0.0, f64::NAN, 12.0, 1.0]).is_err());
         let duty_wire = encode_output(&JobOutput::DutyIndexes {
