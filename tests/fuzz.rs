@@ -7,8 +7,10 @@
 //! Inputs: random bytes, JSON-ish token soup, and valid setups, links and project files with
 //! random edits (bit flips, deletions, duplications, inserted tokens, numbers swapped for
 //! extreme ones, tampered DEFLATE streams). Targets: `serde_json` into `Setup` then
-//! `Setup::validate`, `StudyDriver::new`, and the `share` decoders (`decode_fragment`,
-//! `decode_project`, `decode_setup_json`). Every target must return, never panic; and
+//! `Setup::validate`, `StudyDriver::new`, the `share` decoders (`decode_fragment`,
+//! `decode_project`, `decode_setup_json`), and the job outputs' wire form (`decode_output`,
+//! from real outputs with entries replaced, cut short or lengthened: in one run about a
+//! quarter of them still decode). Every target must return, never panic; and
 //! whatever it accepts must evaluate to finite numbers (or be refused with a typed error by
 //! the evaluator, which also checks the allocation).
 //!
@@ -487,6 +489,86 @@ fn deep_nesting_is_refused_without_overflowing_the_stack() {
             let project =
                 format!("{{\"format\":\"trackride-project\",\"schema\":1,\"setup\":{text}}}");
             assert!(decode_project(&project).is_err());
+        }
+    }
+}
+
+/// Numbers a wire-form edit writes: the header's boundaries and what no count may be.
+const WIRE_VALUES: [f64; 12] = [
+    0.0,
+    1.0,
+    2.0,
+    -1.0,
+    0.5,
+    12.0,
+    1e9,
+    1e300,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    -0.0,
+];
+
+/// A real particle job's and a duty job's outputs in their wire form, from a tiny study.
+fn wire_forms() -> &'static [Vec<f64>] {
+    static WIRE: OnceLock<Vec<Vec<f64>>> = OnceLock::new();
+    WIRE.get_or_init(|| {
+        use trackride::study::{encode_output, JobOutput, JobRunner};
+        let mut forms = Vec::new();
+        for duty in [false, true] {
+            let mut setup = tiny_setup();
+            if duty {
+                setup.duty = Some(trackride::duty::DutyCycle::default());
+            }
+            let mut driver = StudyDriver::new(&setup).unwrap();
+            let job = driver.next_jobs(3).remove(0);
+            let out = JobRunner::new().run(&setup, &job).unwrap();
+            assert!(matches!(
+                out,
+                JobOutput::Indexes { .. } | JobOutput::DutyIndexes { .. }
+            ));
+            forms.push(encode_output(&out).unwrap());
+        }
+        forms
+    })
+}
+
+proptest! {
+    #![proptest_config(config(3000))]
+
+    /// The page hands the driver's worker whatever array arrives as a job's output: edited,
+    /// cut short or lengthened, it is decoded or refused with a typed error, never a panic,
+    /// and what decodes has the shape its header states.
+    #[test]
+    fn edited_wire_forms_are_refused_or_read_back_whole(
+        which in 0..2usize,
+        edits in prop::collection::vec((any::<usize>(), 0..WIRE_VALUES.len()), 0..4),
+        cut in any::<usize>(),
+        grow in prop_oneof![Just(0usize), 1..30usize],
+    ) {
+        use trackride::study::{decode_output, JobOutput};
+        let mut w = wire_forms()[which].clone();
+        for (at, v) in edits {
+            let at = at % w.len();
+            w[at] = WIRE_VALUES[v];
+        }
+        if cut % 3 == 0 {
+            w.truncate(cut % (w.len() + 1));
+        }
+        w.extend(std::iter::repeat_n(1.0, grow));
+        let text = format!("{:?}", &w[..w.len().min(8)]);
+        match no_panic("decode_output", &text, || decode_output(&w)) {
+            Ok(JobOutput::Indexes { indexes }) => {
+                prop_assert_eq!(indexes.len() as f64, w[1]);
+                let wheels = w[2] as usize;
+                prop_assert!(indexes.iter().all(|ix| ix.max_disp.len() == wheels && ix.limit_hits.len() == wheels));
+            }
+            Ok(JobOutput::DutyIndexes { indexes }) => {
+                prop_assert_eq!(indexes.len() as f64, w[1]);
+                prop_assert!(indexes.iter().all(|d| d.per_condition.len() as f64 == w[3] - 1.0));
+            }
+            Ok(JobOutput::Responses { .. }) => prop_assert!(false, "a wire form never decodes as responses"),
+            Err(e) => typed(&e),
         }
     }
 }
