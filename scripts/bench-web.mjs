@@ -6,9 +6,11 @@
 //
 //   node scripts/bench-web.mjs [--runs N] [--no-native] [--json FILE]
 //
-// First it times the steady evaluator in one Web Worker (fast, a generation at once, and the
-// reference per-harmonic sum) against the native CLI's `bench --quick --wall` (the same wall
-// clock as the page's; `bench --quick`, per CPU second, is printed beside it).
+// It times the steady evaluator in one Web Worker (fast, a generation at once, and the
+// reference per-harmonic sum) before the studies and after them, against the native CLI's
+// `bench --quick --wall` before the browser and after it (the same wall clock as the page's;
+// `bench --quick`, per CPU second, is printed beside it), the higher of each pair, each the
+// best of 8 windows of 0.2 s.
 // Targets: wasm evaluate ≥ 60 % of native; default study ≤ 8 s on 2 workers (the median of
 // --runs, default 3), no main-thread task over 50 ms. A JSON summary goes to FILE (default
 // target/bench-web.json).
@@ -36,6 +38,40 @@ let wasmRates = null;
 let nativeRates = null;
 
 const BIN = path.join(ROOT, "target/release/trackride");
+
+/**
+ * The steady evaluator's rates in one Web Worker: a dedicated instance of the page's own
+ * compute worker (www/worker.js, a same-origin module worker as the page's CSP requires),
+ * timed by its wall clock while the main thread only waits. 4.8 s in all: windows of 0.2 s,
+ * the length `bench --quick` gives each of its windows (8 s over 5 evaluators × 8 windows).
+ */
+async function timeWasm(page) {
+  return page.evaluate(
+    () =>
+      new Promise((resolve, reject) => {
+        const w = new Worker(new URL("www/worker.js", location.href), { type: "module" });
+        w.onerror = (e) => reject(new Error(`bench worker: ${e.message}`));
+        w.onmessage = (ev) => {
+          const m = ev.data;
+          if (m.type === "ready") w.postMessage({ type: "bench", task: 1, min_ms: 4800 });
+          else if (m.type === "done") {
+            w.terminate();
+            resolve(m.output);
+          } else if (m.type === "failed" || m.type === "fatal") {
+            w.terminate();
+            reject(new Error(`bench worker: ${JSON.stringify(m.error ?? m.message)}`));
+          }
+        };
+        w.postMessage({ type: "init" });
+      }),
+  );
+}
+
+function printWasm(when, r) {
+  console.log(
+    `bench-web: wasm steady evaluate ${when} (one worker, wall time, best of 8 windows): ${r.evaluate_per_s.toFixed(0)}/s; generation at once ${r.batch_per_s.toFixed(0)}/s; reference sum ${r.reference_per_s.toFixed(0)}/s (${(r.evaluate_per_s / r.reference_per_s).toFixed(2)}×)`,
+  );
+}
 /**
  * The native CLI's steady `evaluate` rate per CPU second (`bench --quick`) and per wall second
  * (`bench --quick --wall`): the page can time its wasm by the wall clock only, so the ratio
@@ -51,9 +87,10 @@ function nativeEvaluatePerS() {
   };
   return { cpu: rate([]), wall: rate(["--wall"]) };
 }
-// Native is timed just before the browser starts and again after it closes, and the higher
-// rate is the one the wasm rate is held against: a slow spell of a shared machine then
-// cannot flatter the ratio.
+// Native is timed just before the browser starts and again after it closes, the wasm before
+// the studies and again after them, and each side's figure is its higher rate: both sides get
+// the same number of windows of the same length, over the same stretch of time, so neither
+// has more chances at a fast spell of a shared machine.
 const nativeBefore = native ? nativeEvaluatePerS() : null;
 
 const srv = await startServer({ root: ROOT, port: 0 });
@@ -73,32 +110,10 @@ try {
     null,
     { timeout: 300_000, polling: 100 },
   );
-  // The steady evaluator in one Web Worker: a dedicated instance of the page's own compute
-  // worker (www/worker.js, a same-origin module worker as the page's CSP requires), timed by
-  // its wall clock while the main thread only waits. Before the study runs, so the pool has
-  // the cores to itself afterwards.
-  wasmRates = await page.evaluate(
-    () =>
-      new Promise((resolve, reject) => {
-        const w = new Worker(new URL("www/worker.js", location.href), { type: "module" });
-        w.onerror = (e) => reject(new Error(`bench worker: ${e.message}`));
-        w.onmessage = (ev) => {
-          const m = ev.data;
-          if (m.type === "ready") w.postMessage({ type: "bench", task: 1, min_ms: 2000 });
-          else if (m.type === "done") {
-            w.terminate();
-            resolve(m.output);
-          } else if (m.type === "failed" || m.type === "fatal") {
-            w.terminate();
-            reject(new Error(`bench worker: ${JSON.stringify(m.error ?? m.message)}`));
-          }
-        };
-        w.postMessage({ type: "init" });
-      }),
-  );
-  console.log(
-    `bench-web: wasm steady evaluate (one worker, wall time, best of 5 windows): ${wasmRates.evaluate_per_s.toFixed(0)}/s; generation at once ${wasmRates.batch_per_s.toFixed(0)}/s; reference sum ${wasmRates.reference_per_s.toFixed(0)}/s (${(wasmRates.evaluate_per_s / wasmRates.reference_per_s).toFixed(2)}×)`,
-  );
+  // The steady evaluator in one Web Worker, before the studies and again after them (as
+  // native is timed before and after the browser; the higher of each is the figure).
+  const wasmBefore = await timeWasm(page);
+  printWasm("before the studies", wasmBefore);
   if (duty) {
     await page.evaluate((d) => window.trackride.setSetup({ ...window.trackride.getSetup(), duty: d }), duty);
     await page.waitForFunction(() => !document.getElementById("run-study").disabled && window.trackride.getSetup().duty);
@@ -157,6 +172,11 @@ try {
     }
     if (process.env.BENCH_VERBOSE) for (const t of r.tasks) console.log(`  longtask at ${(t.start / 1000).toFixed(2)} s: ${t.duration.toFixed(0)} ms`);
   }
+  const wasmAfter = await timeWasm(page);
+  printWasm("after the studies", wasmAfter);
+  wasmRates = Object.fromEntries(Object.keys(wasmBefore).map((k) => [k, Math.max(wasmBefore[k], wasmAfter[k])]));
+  wasmRates.before = wasmBefore;
+  wasmRates.after = wasmAfter;
   if (errors.length) console.log(`bench-web: page errors:\n${errors.map((e) => `  ${e.text}`).join("\n")}`);
 } finally {
   await context.close();
@@ -172,7 +192,7 @@ if (native) {
   if (nativeRates && wasmRates) {
     const ratio = wasmRates.evaluate_per_s / perWall;
     console.log(
-      `bench-web: native steady evaluate ${perWall}/s per wall second (the higher of ${nativeBefore?.wall}/s before the browser and ${after?.wall}/s after), ${cpu}/s per CPU second (${nativeBefore?.cpu}, ${after?.cpu}); wasm/native ${(100 * ratio).toFixed(0)} % on the wall clock (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"}), ${cpu ? (100 * (wasmRates.evaluate_per_s / cpu)).toFixed(0) : "–"} % of the CPU-second rate`,
+      `bench-web: native steady evaluate ${perWall}/s per wall second (the higher of ${nativeBefore?.wall}/s before the browser and ${after?.wall}/s after), ${cpu}/s per CPU second (${nativeBefore?.cpu}, ${after?.cpu}); wasm ${wasmRates.evaluate_per_s.toFixed(0)}/s (the higher of before and after the studies); wasm/native ${(100 * ratio).toFixed(0)} % on the wall clock (target ≥ 60 %: ${ratio >= 0.6 ? "met" : "MISSED"}), ${cpu ? (100 * (wasmRates.evaluate_per_s / cpu)).toFixed(0) : "–"} % of the CPU-second rate`,
     );
   }
   const out = execFileSync(BIN, ["study", ...(duty ? ["--duty", dutyFile] : [])], { cwd: ROOT, encoding: "utf8" });

@@ -2,6 +2,10 @@
 //! and the page's `bench_steady` (in wasm, per wall second of `Date.now`). Only the clocks
 //! differ, so they are passed in.
 
+/// Windows each rate is measured over, natively (`trackride bench`) and in wasm
+/// (`bench_steady`) alike, so that neither side has more chances at a fast spell.
+pub const WINDOWS: usize = 8;
+
 /// Calls per second of each `(calls_per_invocation, f)`: each `f` runs once to warm up, then
 /// `windows` rounds give every `f` in turn (call 1, call 2, …, call 1, …) a window of at least
 /// `window_s` wall seconds, and each keeps its best window. On a shared virtual machine one

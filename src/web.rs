@@ -474,7 +474,8 @@ pub fn sweep_csv(report: JsValue) -> Result<Option<String>, JsValue> {
 
 /// Benchmark entry for scripts/bench-web: steady evaluations per second on the default
 /// setup of the fast evaluator, of a generation rated at once and of the reference
-/// per-harmonic sum, each timed for at least `min_ms` of wall time (run it in a worker).
+/// per-harmonic sum, their windows taken in turn over at least `min_ms` of wall time in all
+/// (run it in a worker).
 #[wasm_bindgen]
 pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
     let setup = Setup::default();
@@ -482,8 +483,8 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
         .map_err(input_error)?;
     let a = setup.design.baseline(&setup.vehicle);
     let generation = crate::response::steady::bench_generation(&setup);
-    // The best of five windows each, taken in turn, as `trackride bench` measures natively
-    // (src/timing.rs says why); wall time, the only clock a worker has.
+    // The best of `WINDOWS` windows each, taken in turn, as `trackride bench` measures
+    // natively (src/timing.rs says why); wall time, the only clock a worker has.
     let mut fast_call = || {
         let _ = ev.evaluate_objective(&a);
     };
@@ -494,8 +495,8 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
         let _ = ev.plan().evaluate_reference(&setup.vehicle, &a, None);
     };
     let r = crate::timing::best_rates(
-        5,
-        min_ms / 5000.0,
+        crate::timing::WINDOWS,
+        min_ms / 1000.0 / (3 * crate::timing::WINDOWS) as f64,
         &mut [
             (1, &mut fast_call),
             (generation.len(), &mut batch_call),

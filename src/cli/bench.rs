@@ -8,6 +8,7 @@ use crate::objective::Mode;
 use crate::response::{Conditions, Evaluator};
 use crate::setup::Setup;
 use crate::study::{run_native, StudyReport};
+use crate::timing::WINDOWS;
 use crate::vehicle::{Allocation, Vehicle};
 use lexopt::prelude::*;
 use std::time::Instant;
@@ -19,9 +20,6 @@ fn thread_cpu_s() -> Option<f64> {
     let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
     Some(ns * 1e-9)
 }
-
-/// Windows each rate is measured over; [`rate`] and [`rates`] keep the best.
-const WINDOWS: usize = 8;
 
 /// Which clock a rate is per second of.
 #[derive(Clone, Copy, PartialEq)]

@@ -485,7 +485,7 @@ impl SteadyPlan {
             }
         }
         let max_abs2 = periodic.iter().fold(0.0f64, |m, z| m.max(z.norm_sqr()));
-        let (best, _) = self.settle(peaks, coef, best, self.ceiling(max_abs2));
+        let (best, _) = self.settle(&mut peaks, coef, best, self.ceiling(max_abs2));
         let mut hits = Excursions::new(limit);
         if limit.is_some() {
             y.iter().for_each(|&v| hits.push(v));
@@ -507,7 +507,7 @@ impl SteadyPlan {
 
     /// Settles candidate peaks `(estimate, grid index, [a, b, c])` on the exact signal, best
     /// estimate first, starting from the largest value `best` already known. Returns the
-    /// maximum and the count of exact refinements.
+    /// maximum and the count of exact refinements; `peaks` is left filtered and sorted.
     ///
     /// The estimates can be a few per cent out where harmonics far apart in frequency meet,
     /// so every peak whose estimate comes within 4 % of the best is settled: at the
@@ -519,7 +519,7 @@ impl SteadyPlan {
     /// terms are summed per signal.
     fn settle(
         &self,
-        mut peaks: Vec<(f64, usize, [f64; 3])>,
+        peaks: &mut Vec<(f64, usize, [f64; 3])>,
         coef: &[Complex64],
         mut best: f64,
         ceiling: f64,
@@ -537,7 +537,7 @@ impl SteadyPlan {
         peaks.retain(|p| p.0 >= 0.96 * best || p.0.is_nan());
         peaks.sort_by(|p, q| q.0.total_cmp(&p.0));
         let mut count = 0;
-        for (estimate, j, abc) in peaks {
+        for &(estimate, j, abc) in peaks.iter() {
             if estimate < 0.96 * best || best >= done || count == budget {
                 break;
             }
@@ -682,6 +682,12 @@ struct WindowScratch {
     block_max: Vec<[f64; LANES]>,
     /// Window rows where some lane stands above its floor.
     tall: Vec<u32>,
+    /// Each lane's candidate peaks `(estimate, grid index, [a, b, c])`, kept here so that a
+    /// scan reuses their room (in wasm an allocation costs about as much as a peak's
+    /// settling).
+    peaks: [Vec<(f64, usize, [f64; 3])>; LANES],
+    /// The lane being settled: its `Y_k`, one complex number per harmonic.
+    exact: Vec<Complex64>,
 }
 
 /// Runs `f` in this thread's workspace, so repeated calls neither allocate nor zero their
@@ -780,7 +786,7 @@ impl SteadyPlan {
             let scan = self.scan_group(&ws.periodic, &mut ws.scan, travel_limit_m);
             for (l, sc) in scan.into_iter().take(lanes).enumerate() {
                 let hits = sc.hits;
-                let (max, count) = self.settle_lane(coef, l, sc);
+                let (max, count) = self.settle_lane(coef, l, sc, &mut ws.scan);
                 disp_max_m.push(max);
                 limit_hits.push(hits);
                 work.push(count);
@@ -789,18 +795,27 @@ impl SteadyPlan {
         (sums.summary(disp_max_m, limit_hits), work)
     }
 
-    /// Lane `l`'s maximum from its window scan: the exact end values join the grid's best,
-    /// then [`SteadyPlan::settle`]. `coef` is the lane group's harmonic rows. Returns the
-    /// maximum and the count of exact refinements.
-    fn settle_lane(&self, coef: &[f64], l: usize, sc: Scan) -> (f64, usize) {
-        let y: Vec<Complex64> = (0..self.harmonics())
-            .map(|k| Complex64::new(coef[k * ROW + l], coef[k * ROW + LANES + l]))
-            .collect();
+    /// Lane `l`'s maximum from its window scan (`sc`, and its candidate peaks in `scratch`):
+    /// the exact end values join the grid's best, then [`SteadyPlan::settle`]. `coef` is the
+    /// lane group's harmonic rows. Returns the maximum and the count of exact refinements.
+    fn settle_lane(
+        &self,
+        coef: &[f64],
+        l: usize,
+        sc: Scan,
+        scratch: &mut WindowScratch,
+    ) -> (f64, usize) {
+        let WindowScratch { peaks, exact, .. } = scratch;
+        exact.clear();
+        exact.extend(
+            (0..self.harmonics())
+                .map(|k| Complex64::new(coef[k * ROW + l], coef[k * ROW + LANES + l])),
+        );
         let best = sc
             .grid_max
-            .max(self.edge_value(0, &y).abs())
-            .max(self.edge_value(1, &y).abs());
-        self.settle(sc.peaks, &y, best, self.ceiling(sc.max_abs2))
+            .max(self.edge_value(0, exact).abs())
+            .max(self.edge_value(1, exact).abs());
+        self.settle(&mut peaks[sc.lane], exact, best, self.ceiling(sc.max_abs2))
     }
 
     /// An upper bound on the maximum [`SteadyPlan::evaluate_in`] computes for a signal whose
@@ -871,7 +886,9 @@ impl SteadyPlan {
                     }
                 }
                 limit_hits[i] = sc.hits;
-                disp_max_m[i] = self.settle_lane(&ws.coef[..group_len], l, sc).0;
+                disp_max_m[i] = self
+                    .settle_lane(&ws.coef[..group_len], l, sc, &mut ws.scan)
+                    .0;
             }
         }
         // The other groups: synthesise, bound, and keep the lanes the bound does not settle.
@@ -912,7 +929,12 @@ impl SteadyPlan {
                 let i = self.objective_wheel[slot];
                 limit_hits[i] = sc.hits;
                 disp_max_m[i] = self
-                    .settle_lane(&ws.coef[g * group_len..(g + 1) * group_len], l, sc)
+                    .settle_lane(
+                        &ws.coef[g * group_len..(g + 1) * group_len],
+                        l,
+                        sc,
+                        &mut ws.scan,
+                    )
                     .0;
             }
         }
@@ -1049,8 +1071,9 @@ impl SteadyPlan {
     }
 
     /// Scans the window for one lane group's periodic signals: per lane, the candidate peaks
-    /// above the floor, the largest |y| on the grid, the largest |S|² over a period and the
-    /// travel-limit excursions. `scratch` holds the group's window samples and their block maxima.
+    /// above the floor (into `scratch.peaks`, until the next scan), the largest |y| on the
+    /// grid, the largest |S|² over a period and the travel-limit excursions. `scratch` holds
+    /// the group's window samples and their block maxima.
     fn scan_group(
         &self,
         periodic: &[f64],
@@ -1110,8 +1133,12 @@ impl SteadyPlan {
         // The edges' exact values join later; the floor here comes from the grid alone, so a
         // candidate list can only be longer than the reference's, never shorter.
         let floor: [f64; LANES] = std::array::from_fn(|l| 0.66 * max[l]);
+        let peaks = &mut scratch.peaks;
+        for p in peaks.iter_mut() {
+            p.clear();
+        }
         let mut out: [Scan; LANES] = std::array::from_fn(|l| Scan {
-            peaks: Vec::new(),
+            lane: l,
             grid_max: max[l],
             max_abs2: max_abs2[l],
             hits: 0,
@@ -1147,7 +1174,7 @@ impl SteadyPlan {
                 if b > floor[l] && b >= prev[l].abs() && b >= next[l].abs() {
                     let sign = if cur[l] < 0.0 { -1.0 } else { 1.0 };
                     let abc = [sign * prev[l], b, sign * next[l]];
-                    out[l].peaks.push((sine_fit(abc), j, abc));
+                    peaks[l].push((sine_fit(abc), j, abc));
                 }
             }
         }
@@ -1278,8 +1305,8 @@ fn window_pass_body(
 
 /// What the window scan finds for one signal.
 struct Scan {
-    /// Candidate peaks `(estimate, grid index, [a, b, c])`.
-    peaks: Vec<(f64, usize, [f64; 3])>,
+    /// The signal's lane in the scan: its candidate peaks are `WindowScratch::peaks[lane]`.
+    lane: usize,
     /// Largest |y| on the window grid.
     grid_max: f64,
     /// Largest |S|² on the periodic grid.
