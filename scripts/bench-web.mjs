@@ -141,6 +141,12 @@ try {
         }
       });
       window.__bench.frameObserver.observe({ type: "long-animation-frame" });
+      // The results' pieces over 20 ms (www/dom.js's TaskQueue measures each one).
+      window.__bench.pieces = [];
+      window.__bench.pieceObserver = new PerformanceObserver((list) => {
+        for (const e of list.getEntries()) if (e.duration > 20) window.__bench.pieces.push({ start: e.startTime, duration: e.duration, name: e.name });
+      });
+      window.__bench.pieceObserver.observe({ type: "measure" });
     });
     await page.click("#run-study");
     await page.waitForFunction(() => ["done", "cancelled", "failed"].includes(window.trackride.runStatus()), null, { timeout: 600_000, polling: 250 });
@@ -149,6 +155,7 @@ try {
     const r = await page.evaluate(() => {
       window.__bench.observer.disconnect();
       window.__bench.frameObserver.disconnect();
+      window.__bench.pieceObserver.disconnect();
       const s = window.trackride.lastRunStats();
       const tasks = window.__bench.tasks;
       return {
@@ -160,6 +167,7 @@ try {
         longest_ms: tasks.reduce((m, t) => Math.max(m, t.duration), 0),
         tasks,
         frames: window.__bench.frames,
+        pieces: window.__bench.pieces,
       };
     });
     results.push(r);
@@ -170,6 +178,7 @@ try {
     if (process.env.BENCH_VERBOSE) {
       for (const f of r.frames) console.log(`  long frame at ${(f.start / 1000).toFixed(2)} s: ${f.duration.toFixed(0)} ms (rendering ${f.render.toFixed(0)} ms): ${f.scripts.join("; ") || "no script over 5 ms"}`);
     }
+    if (process.env.BENCH_VERBOSE) for (const p of r.pieces) console.log(`  results piece at ${(p.start / 1000).toFixed(2)} s: ${p.duration.toFixed(0)} ms (${p.name})`);
     if (process.env.BENCH_VERBOSE) for (const t of r.tasks) console.log(`  longtask at ${(t.start / 1000).toFixed(2)} s: ${t.duration.toFixed(0)} ms`);
   }
   const wasmAfter = await timeWasm(page);

@@ -115,9 +115,13 @@ export class TaskQueue {
     if (first.done) return;
     const [key, fn] = first.value;
     this.#pending.delete(key);
+    const start = performance.now();
     try {
       fn();
     } finally {
+      // A User Timing entry per piece, so a trace or scripts/bench-web (BENCH_VERBOSE) can
+      // name the piece a long task ran.
+      performance.measure(`results: ${key}`, { start });
       this.#kick();
     }
   }
