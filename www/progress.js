@@ -4,6 +4,16 @@
 import { h, replaceChildren } from "./dom.js";
 import { fmt, fmtCount, fmtDuration, INDEX_NAMES } from "./format.js";
 
+/**
+ * Writes `value` to `el[prop]` only when it differs. The view is updated several times a
+ * second while a study runs, and most of its figures stand still between updates; an
+ * unchanged write would still replace a text node or set an attribute, and so mark the page's
+ * style and layout for another pass on the thread that draws it.
+ */
+function put(el, prop, value) {
+  if (el[prop] !== value) el[prop] = value;
+}
+
 const RUN_LABELS = {
   PI1: `single: ${INDEX_NAMES[0]}`,
   PI2: `single: ${INDEX_NAMES[1]}`,
@@ -81,23 +91,23 @@ export class ProgressView {
     p.runs.forEach((run, k) => {
       const r = this.#rows[k];
       if (!r) return;
-      r.bar.max = run.max_iterations;
-      r.bar.value = run.state === "done" ? run.max_iterations : run.iteration;
-      r.iter.textContent = `${run.iteration} / ${run.max_iterations}`;
-      r.best.textContent = run.best === undefined || run.best === null ? "–" : fmt(run.best);
-      r.state.textContent = run.state === "done" ? `done (${run.iteration} it.)` : run.state;
+      put(r.bar, "max", run.max_iterations);
+      put(r.bar, "value", run.state === "done" ? run.max_iterations : run.iteration);
+      put(r.iter, "textContent", `${run.iteration} / ${run.max_iterations}`);
+      put(r.best, "textContent", run.best === undefined || run.best === null ? "–" : fmt(run.best));
+      put(r.state, "textContent", run.state === "done" ? `done (${run.iteration} it.)` : run.state);
     });
     const f = this.#finish;
-    f.bar.max = Math.max(1, p.finish_total);
-    f.bar.value = p.finish_done;
-    f.iter.textContent = `${p.finish_done} / ${p.finish_total}`;
-    f.state.textContent = p.phase === "done" ? "done" : p.phase === "finish" ? "running" : p.finish_done > 0 ? "stopped" : "waiting";
+    put(f.bar, "max", Math.max(1, p.finish_total));
+    put(f.bar, "value", p.finish_done);
+    put(f.iter, "textContent", `${p.finish_done} / ${p.finish_total}`);
+    put(f.state, "textContent", p.phase === "done" ? "done" : p.phase === "finish" ? "running" : p.finish_done > 0 ? "stopped" : "waiting");
     const done = p.evaluations;
     const left = p.evaluations_left_at_most;
     let eta = "";
     if (!ended && done > 0 && left > 0) eta = ` · at most ${fmtDuration((elapsedS * left) / done)} of searching left`;
     else if (!ended && p.phase === "finish") eta = ` · finishing ${p.finish_done} of ${p.finish_total}`;
     const phase = ended && ended !== "done" ? ended : PHASE_TEXT[p.phase] ?? p.phase;
-    this.#summary.textContent = `${phase} · ${fmtCount(done)} evaluations (at most ${fmtCount(done + left)}) · ${fmtDuration(elapsedS)} elapsed${eta}`;
+    put(this.#summary, "textContent", `${phase} · ${fmtCount(done)} evaluations (at most ${fmtCount(done + left)}) · ${fmtDuration(elapsedS)} elapsed${eta}`);
   }
 }
