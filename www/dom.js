@@ -120,8 +120,11 @@ export class TaskQueue {
       fn();
     } finally {
       // A User Timing entry per piece, so a trace or scripts/bench-web (BENCH_VERBOSE) can
-      // name the piece a long task ran.
-      performance.measure(`results: ${key}`, { start });
+      // name the piece a long task ran. Observers and traces receive it as it is made; the
+      // page's own timeline drops it at once, so a page open for days does not pile them up.
+      const name = `results: ${key}`;
+      performance.measure(name, { start });
+      performance.clearMeasures(name);
       this.#kick();
     }
   }
