@@ -683,8 +683,8 @@ struct WindowScratch {
     /// Window rows where some lane stands above its floor.
     tall: Vec<u32>,
     /// Each lane's candidate peaks `(estimate, grid index, [a, b, c])`, kept here so that a
-    /// scan reuses their room (in wasm an allocation costs about as much as a peak's
-    /// settling).
+    /// scan reuses their room: allocating them per scan and lane was about 1.5 % of the wasm
+    /// evaluator's time (dlmalloc, V8 profile).
     peaks: [Vec<(f64, usize, [f64; 3])>; LANES],
     /// The lane being settled: its `Y_k`, one complex number per harmonic.
     exact: Vec<Complex64>,
