@@ -494,14 +494,16 @@ pub fn bench_steady(min_ms: f64) -> Result<JsValue, JsValue> {
     let mut reference_call = || {
         let _ = ev.plan().evaluate_reference(&setup.vehicle, &a, None);
     };
+    let calls: &mut [(usize, &mut dyn FnMut())] = &mut [
+        (1, &mut fast_call),
+        (generation.len(), &mut batch_call),
+        (1, &mut reference_call),
+    ];
+    let window_s = min_ms / 1000.0 / (crate::timing::WINDOWS * calls.len()) as f64;
     let r = crate::timing::best_rates(
         crate::timing::WINDOWS,
-        min_ms / 1000.0 / (3 * crate::timing::WINDOWS) as f64,
-        &mut [
-            (1, &mut fast_call),
-            (generation.len(), &mut batch_call),
-            (1, &mut reference_call),
-        ],
+        window_s,
+        calls,
         &|| js_sys::Date::now() / 1000.0,
         &|| None,
     );
