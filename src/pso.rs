@@ -8,6 +8,7 @@
 //! wasm.
 
 use crate::error::InputError;
+use crate::vehicle::Allocation;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -695,7 +696,21 @@ pub struct SearchSettings {
     /// out of the JSON at 1, so setups and reports read and write as before.
     #[serde(skip_serializing_if = "is_one")]
     pub length: usize,
+    /// Allocations every search of the study starts from, besides its own structured starts
+    /// (both methods): the page's "Search again, longer" hands over the optima of the study on
+    /// screen, so the longer study rates each of them in its first generation and can only
+    /// match or better every optimum it continues. Each is placed in the swarm before the
+    /// baseline and the corners, and in the design's variables (the first wheel of each
+    /// group speaks for it, as for the baseline). At most [`MAX_STARTS`] and at most
+    /// `pso.particles`, so each restart's share fits its swarm (`Setup::validate` checks them
+    /// against the vehicle and the design box). Left out of the JSON when empty.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub starts: Vec<Allocation>,
 }
+
+/// Most allocations `search.starts` may hold: the seven optima of a study and one per extra
+/// index, with room to spare.
+pub const MAX_STARTS: usize = 16;
 
 /// Allowed search lengths (`search.length`).
 pub const SEARCH_LENGTH: (usize, usize) = (1, 8);
@@ -718,6 +733,7 @@ impl Default for SearchSettings {
             budget_evaluations: DEFAULT_STUDY_BUDGET,
             structured_starts_every_restart: false,
             length: 1,
+            starts: Vec::new(),
         }
     }
 }

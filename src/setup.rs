@@ -261,6 +261,7 @@ impl Setup {
         }
         self.pso.validate()?;
         self.search.validate()?;
+        self.validate_starts()?;
         self.weights.validate()?;
         if let Some(front) = &self.front {
             front.validate()?;
@@ -288,6 +289,52 @@ impl Setup {
                     self.study.history_points
                 ),
             ));
+        }
+        Ok(())
+    }
+}
+
+impl Setup {
+    /// `search.starts`: at most [`crate::pso::MAX_STARTS`] and `pso.particles` allocations,
+    /// each with one ks and one cs per wheel of the vehicle, every value inside the design
+    /// box (a start from another box or vehicle is refused, not moved).
+    fn validate_starts(&self) -> Result<(), InputError> {
+        let starts = &self.search.starts;
+        let most = crate::pso::MAX_STARTS.min(self.pso.particles);
+        if starts.len() > most {
+            return Err(InputError::new(
+                "search.starts",
+                format!(
+                    "holds at most {most} allocations (at most {} and at most pso.particles), got {}",
+                    crate::pso::MAX_STARTS,
+                    starts.len()
+                ),
+            ));
+        }
+        let wheels = self.vehicle.wheel_count();
+        let d = &self.design;
+        for (i, a) in starts.iter().enumerate() {
+            for (name, values, [lo, hi], unit) in [
+                ("ks_n_per_m", &a.ks_n_per_m, d.ks_bounds_n_per_m, "N/m"),
+                ("cs_ns_per_m", &a.cs_ns_per_m, d.cs_bounds_ns_per_m, "N s/m"),
+            ] {
+                let field = format!("search.starts[{}].{name}", i + 1);
+                if values.len() != wheels {
+                    return Err(InputError::new(
+                        field,
+                        format!("needs one value per wheel ({wheels}), got {}", values.len()),
+                    ));
+                }
+                for (j, &v) in values.iter().enumerate() {
+                    // Written so that NaN fails as well.
+                    if !(v >= lo && v <= hi) {
+                        return Err(InputError::new(
+                            format!("{field}[{}]", j + 1),
+                            format!("must be within the design box, {lo} to {hi} {unit}, got {v}"),
+                        ));
+                    }
+                }
+            }
         }
         Ok(())
     }

@@ -485,3 +485,42 @@ fn a_reader_that_closes_the_pipe_early_ends_the_cli_quietly_not_with_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert_ne!(out.status.code(), Some(101), "{err}");
 }
+
+/// `study --starts FILE` continues the study in FILE's report: the new report's setup holds
+/// that report's optima as its starts, and every single-index optimum is at least as good.
+/// A file that is not a report is refused by the flag's name before any work.
+#[test]
+fn study_starts_continues_a_report_and_refuses_what_is_not_one() {
+    let dir = std::env::temp_dir();
+    let first = dir.join(format!(
+        "trackride-cli-starts-a-{}.json",
+        std::process::id()
+    ));
+    let next = dir.join(format!(
+        "trackride-cli-starts-b-{}.json",
+        std::process::id()
+    ));
+    let (a, b) = (first.to_str().unwrap(), next.to_str().unwrap());
+    let (code, _, err) = trackride(&[TINY_STUDY, &["--json", a]].concat());
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) =
+        trackride(&[TINY_STUDY, &["--length", "2", "--starts", a, "--json", b]].concat());
+    assert_eq!(code, 0, "{err}");
+    let read = |p: &std::path::Path| -> trackride::study::StudyReport {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (was, now) = (read(&first), read(&next));
+    assert_eq!(now.setup.search.starts, was.optimum_allocations());
+    for (x, y) in was.e0.unwrap().iter().zip(now.e0.unwrap()) {
+        assert!(y <= *x, "e0 {y} after {x}");
+    }
+    // Not a report: the setup file format, then no file at all.
+    std::fs::write(&first, "{\"version\": 1}").unwrap();
+    for path in [a, "/no/such/report.json"] {
+        let (code, out, err) = trackride(&["study", "--starts", path]);
+        assert_eq!(code, 2, "{err}");
+        assert!(out.is_empty() && err.contains("--starts"), "{err}");
+    }
+    std::fs::remove_file(&first).ok();
+    std::fs::remove_file(&next).ok();
+}

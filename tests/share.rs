@@ -1774,3 +1774,28 @@ case! {
         );
     }
 }
+
+case! {
+    /// A setup with the most starts a study takes (`search.starts`, 16 allocations of
+    /// full-precision values, as "Search again, longer" hands over) still fits a link,
+    /// and comes back bit for bit.
+    fn the_most_starts_fit_a_link_and_round_trip() {
+        let mut s = Setup::default();
+        s.design.mode = Mode::Free;
+        let [klo, khi] = s.design.ks_bounds_n_per_m;
+        let [clo, chi] = s.design.cs_bounds_ns_per_m;
+        let n = s.vehicle.wheel_count();
+        let frac = |k: usize, i: usize| ((k * 31 + i * 17) % 97) as f64 / 97.0 + 1.0 / 3.0e3;
+        s.search.starts = (0..trackride::pso::MAX_STARTS)
+            .map(|k| trackride::vehicle::Allocation {
+                ks_n_per_m: (0..n).map(|i| klo + (khi - klo) * frac(k, i)).collect(),
+                cs_ns_per_m: (0..n).map(|i| clo + (chi - clo) * frac(i, k)).collect(),
+            })
+            .collect();
+        s.validate().expect("valid starts");
+        let link = format!("#{}", encode_setup(&s));
+        assert!(link.len() <= MAX_FRAGMENT_BYTES, "{} bytes", link.len());
+        let back = decode_setup(&link);
+        assert_eq!(bits(&back), bits(&s));
+    }
+}

@@ -435,3 +435,91 @@ case! {
         );
     }
 }
+
+/// A small study of `mode` and road seed `seed`, and the same study continued at twice the
+/// search length from its optima (`search.starts`, as the page's "Search again, longer").
+fn continued(mode: Mode, seed: u64, starts: bool) -> (StudyReport, StudyReport) {
+    let mut s = Setup::default();
+    s.pso.particles = 12;
+    s.pso.max_iterations = 25;
+    s.conditions.road.harmonics = 60;
+    s.design.mode = mode;
+    s.conditions.seed = seed;
+    let first = run_serial(&s).unwrap();
+    s.search.length = 2;
+    if starts {
+        s.search.starts = first.optimum_allocations();
+    }
+    (first, run_serial(&s).unwrap())
+}
+
+case! {
+    /// A study continued from a report's optima (`search.starts`, twice the search length)
+    /// matches or betters every optimum of that report: each start is rated in the first
+    /// generation of some restart of every search, and a search's best never rises. The
+    /// fused optima are compared under the continued study's e0, the objective its fused
+    /// searches minimise. Without the starts the same longer studies end worse on one
+    /// optimum each (measured: symmetric seed 1's equal-weight U by 0.02 %, free seed 3's
+    /// e0_2 by 0.86 %), so a fresh longer search would not keep this promise.
+    fn a_continued_study_matches_or_betters_every_optimum_it_continues() {
+        for (mode, seed) in [(Mode::Symmetric, 1), (Mode::Free, 3)] {
+            let (first, next) = continued(mode, seed, true);
+            assert!(next.complete && next.check_passed == Some(true));
+            assert_eq!(next.setup.search.starts, first.optimum_allocations());
+            let e0 = next.e0.unwrap();
+            for j in 0..5 {
+                let (was, now) = (first.singles[j].as_ref().unwrap(), next.singles[j].as_ref().unwrap());
+                assert!(now.violation <= 0.0);
+                assert!(now.value <= was.value, "{mode:?} e0_{}: {} after {}", j + 1, now.value, was.value);
+            }
+            for (was, now, w) in [
+                (&first.equal, &next.equal, next.weights_equal.w),
+                (&first.expert, &next.expert, next.weights_expert.w),
+            ] {
+                let (was, now) = (was.as_ref().unwrap(), now.as_ref().unwrap());
+                let was_u = fused(&w, &e0, &was.pi);
+                assert!(now.violation <= 0.0);
+                assert!(now.value <= was_u, "{mode:?} {}: U {} after {was_u}", now.name, now.value);
+            }
+        }
+    }
+}
+
+case! {
+    /// `search.starts` is untrusted input like any other field: each start needs one ks and
+    /// one cs per wheel inside the design box, and there are at most 16 of them and at most
+    /// `pso.particles`; every refusal names the field. The field is left out of the JSON
+    /// while empty.
+    fn starts_outside_the_design_box_or_the_vehicle_are_refused_by_name() {
+        use trackride::vehicle::Allocation;
+        let ok = Setup::default();
+        assert!(!serde_json::to_string(&ok).unwrap().contains("starts"));
+        let base = ok.design.baseline(&ok.vehicle);
+        let with = |edit: fn(&mut Allocation)| {
+            let mut s = Setup::default();
+            let mut a = base.clone();
+            edit(&mut a);
+            s.search.starts = vec![base.clone(), a];
+            s.validate()
+        };
+        with(|_| {}).expect("the baseline twice is a valid start list");
+        type Edit = fn(&mut Allocation);
+        let refusals: [(Edit, &str); 4] = [
+            (|a| a.ks_n_per_m.truncate(11), "search.starts[2].ks_n_per_m"),
+            (|a| a.cs_ns_per_m[3] = f64::NAN, "search.starts[2].cs_ns_per_m[4]"),
+            // Table 4's box starts at 81.6 kN/m.
+            (|a| a.ks_n_per_m[0] = 80_000.0, "search.starts[2].ks_n_per_m[1]"),
+            (|a| a.cs_ns_per_m[11] = f64::INFINITY, "search.starts[2].cs_ns_per_m[12]"),
+        ];
+        for (edit, field) in refusals {
+            let e = with(edit).expect_err("refused");
+            assert_eq!(e.field, field, "{e}");
+        }
+        let mut many = Setup::default();
+        many.search.starts = vec![base.clone(); 17];
+        assert_eq!(many.validate().unwrap_err().field, "search.starts");
+        many.search.starts.truncate(5);
+        many.pso.particles = 4;
+        assert_eq!(many.validate().unwrap_err().field, "search.starts");
+    }
+}

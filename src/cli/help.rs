@@ -220,6 +220,10 @@ fn flags(command: &str) -> Vec<Flag> {
                     "--duty FILE",
                     "run the whole study on a duty cycle: a JSON list of {road, speed_kmh, share} (road: a --road name or a spectrum object; 1 to 16 conditions; shares normalised)",
                 ),
+                flag(
+                    "--starts FILE",
+                    "continue a study: every search also starts from the optima of the report in FILE (written by --json), so with the same set-up each optimum is at least as good as that report's; with --length 2 this is the page's Search again, longer",
+                ),
             ]);
             v
         }
@@ -244,6 +248,10 @@ fn flags(command: &str) -> Vec<Flag> {
                         "rate every point on the duty cycle in FILE (JSON: up to {} conditions of road, speed and share) instead of one condition",
                         crate::duty::MAX_CONDITIONS
                     ),
+                ),
+                flag(
+                    "--starts FILE",
+                    "the anchor searches also start from the optima of the study report in FILE (written by study --json), as that study's own searches would",
                 ),
                 flag("--json FILE", "also write the front as JSON to FILE"),
                 flag("--csv FILE", "also write the points (indexes, then ks and cs per wheel) as CSV to FILE"),

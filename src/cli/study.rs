@@ -74,6 +74,7 @@ pub fn parse_study(args: &[String]) -> Result<StudyArgs, Failure> {
     let mut json = None;
     let mut csv = None;
     let mut weights = None;
+    let mut starts = None;
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
         match arg {
@@ -147,12 +148,16 @@ pub fn parse_study(args: &[String]) -> Result<StudyArgs, Failure> {
                 );
             }
             Long("csv") => csv = Some(p.value()?.string()?),
+            Long("starts") => starts = Some(p.value()?.string()?),
             _ => return Err(Failure::Usage(arg.unexpected().to_string())),
         }
     }
     // After --extra, wherever it stood: the weights count depends on it.
     if let Some(w) = weights {
         parse_weights(&w, &mut setup)?;
+    }
+    if let Some(path) = starts {
+        setup.search.starts = read_starts(&path)?;
     }
     setup.settle_version();
     setup.validate()?;
@@ -162,6 +167,24 @@ pub fn parse_study(args: &[String]) -> Result<StudyArgs, Failure> {
         json,
         csv,
     })
+}
+
+/// `--starts FILE`: the optima of a study report (`study --json`) as the new study's starts.
+fn read_starts(path: &str) -> Result<Vec<crate::vehicle::Allocation>, Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::Usage(format!("--starts: cannot read {path}: {e}")))?;
+    let report: crate::study::StudyReport = serde_json::from_str(&text).map_err(|e| {
+        Failure::Usage(format!(
+            "--starts {path}: not a study report (study --json): {e}"
+        ))
+    })?;
+    let starts = report.optimum_allocations();
+    if starts.is_empty() {
+        return Err(Failure::Usage(format!(
+            "--starts {path}: the report holds no optimum to start from"
+        )));
+    }
+    Ok(starts)
 }
 
 /// Fails now, not after the whole study, if the report file cannot be written. A file this

@@ -386,6 +386,15 @@ fn restart_swarms(
 ) -> Result<Vec<(Swarm, usize)>, InputError> {
     let bounds = setup.design.bounds(&setup.vehicle);
     let search = &setup.search;
+    // The setup's starts lead (they are at most `pso.particles`, so each restart's share of
+    // them fits its swarm): the search rates each of them in its first generation.
+    let start: Vec<Vec<f64>> = search
+        .starts
+        .iter()
+        .map(|a| setup.design.position(&setup.vehicle, a))
+        .chain(start.iter().cloned())
+        .collect();
+    let start = &start[..];
     let mut swarms = Vec::new();
     match search.method {
         SearchMethod::Paper => {

@@ -290,6 +290,23 @@ impl StudyReport {
             .chain(self.equal.iter())
             .chain(self.expert.iter())
     }
+
+    /// Every optimum's allocation, in [`StudyReport::optima`]'s order and each once: what a
+    /// study that continues this one takes as `search.starts` (`study --starts`, the page's
+    /// "Search again, longer").
+    pub fn optimum_allocations(&self) -> Vec<crate::vehicle::Allocation> {
+        let mut out: Vec<crate::vehicle::Allocation> = Vec::new();
+        for o in self.optima() {
+            let a = crate::vehicle::Allocation {
+                ks_n_per_m: o.ks.clone(),
+                cs_ns_per_m: o.cs.clone(),
+            };
+            if !out.contains(&a) {
+                out.push(a);
+            }
+        }
+        out
+    }
 }
 
 /// The duty-cycle part of a study report.
