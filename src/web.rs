@@ -465,6 +465,29 @@ pub fn table3_csv(report: JsValue) -> Result<Option<String>, JsValue> {
     Ok(crate::share::table3_csv(&r))
 }
 
+#[derive(Serialize)]
+struct LongerSearch {
+    setup: Setup,
+    /// Whether the setup continues the report's optima (`search.starts`).
+    continued: bool,
+}
+
+/// The page's "Search again, longer": the form's set-up at search length `length`,
+/// continuing the report's optima when the report is a study of that set-up
+/// (`StudyReport::continued_setup`). `{setup, continued}`.
+#[wasm_bindgen]
+pub fn search_longer_setup(
+    setup: JsValue,
+    report: JsValue,
+    length: usize,
+) -> Result<JsValue, JsValue> {
+    let s = setup_from(setup)?;
+    let r: crate::study::StudyReport = from_user(report, "report")?;
+    let (setup, continued) = r.continued_setup(&s, length);
+    setup.validate().map_err(input_error)?;
+    to_js(&LongerSearch { setup, continued })
+}
+
 /// The speed sweep as CSV, or null without a sweep.
 #[wasm_bindgen]
 pub fn sweep_csv(report: JsValue) -> Result<Option<String>, JsValue> {

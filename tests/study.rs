@@ -446,11 +446,12 @@ fn continued(mode: Mode, seed: u64, starts: bool) -> (StudyReport, StudyReport) 
     s.design.mode = mode;
     s.conditions.seed = seed;
     let first = run_serial(&s).unwrap();
-    s.search.length = 2;
-    if starts {
-        s.search.starts = first.optimum_allocations();
+    let (mut next, continues) = first.continued_setup(&s, 2);
+    assert!(continues && next.search.length == 2);
+    if !starts {
+        next.search.starts.clear();
     }
-    (first, run_serial(&s).unwrap())
+    (first, run_serial(&next).unwrap())
 }
 
 case! {
@@ -466,6 +467,12 @@ case! {
             let (first, next) = continued(mode, seed, true);
             assert!(next.complete && next.check_passed == Some(true));
             assert_eq!(next.setup.search.starts, first.optimum_allocations());
+            // A continued study continues again; an edited set-up only searches longer.
+            assert!(next.continued_setup(&next.setup, 4).1);
+            let mut edited = first.setup.clone();
+            edited.conditions.speed_kmh += 1.0;
+            let (longer, continues) = first.continued_setup(&edited, 2);
+            assert!(!continues && longer.search.starts.is_empty() && longer.search.length == 2);
             let e0 = next.e0.unwrap();
             for j in 0..5 {
                 let (was, now) = (first.singles[j].as_ref().unwrap(), next.singles[j].as_ref().unwrap());

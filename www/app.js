@@ -326,11 +326,23 @@ async function main() {
   results = new Results($("results"), {
     csv: { table3: (r) => core.table3_csv(r), sweep: (r) => core.sweep_csv(r) },
     link: (s) => core.setup_link(s),
-    // The form's set-up with the longer search (the form shows it), then a run as Run starts it.
+    // The form's set-up with the longer search (the form shows it), then a run as Run starts
+    // it. When the form still holds the set-up of the study on screen, the longer study also
+    // starts from that study's optima (search.starts), so none of them can get worse; the core
+    // decides (search_longer_setup). A form the core refuses gets the longer search alone.
     searchLonger: (length) => {
       if (current?.status === "running" || front?.busy) return;
       const s = getSetup();
-      setSetup({ ...s, search: { ...(s.search ?? {}), length } });
+      let next = { ...s, search: { ...(s.search ?? {}), length } };
+      const report = reportOnScreen();
+      if (report) {
+        try {
+          next = core.search_longer_setup(s, report, length).setup;
+        } catch {
+          // The form's own validation shows what is wrong with it.
+        }
+      }
+      setSetup(next);
       startRun();
     },
   });

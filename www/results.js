@@ -623,7 +623,7 @@ export class Results {
       "div",
       { class: "row-actions" },
       button,
-      h("span", { class: "hint" }, `Sets Search length (PSO panel) to ×${next} and runs the study again: every swarm ${next} times as long, for about ${next} times the time.`),
+      h("span", { class: "hint" }, `Sets Search length (PSO panel) to ×${next} and runs the study again: every swarm ${next} times as long, for about ${next} times the time. While the set-up is this study's, every search also starts from this study's optima (Starts, PSO panel), so no optimum can get worse.`),
     );
   }
 

@@ -291,6 +291,29 @@ impl StudyReport {
             .chain(self.expert.iter())
     }
 
+    /// The set-up of "Search again, longer" for this report: `setup` at search length
+    /// `length`, and, when this report is a study of that same set-up (its search length and
+    /// starts and the sized settling time aside), starting from this report's optima, so that every optimum of the longer
+    /// study matches or betters this one's. The flag says whether it continues; a set-up
+    /// edited since the study gets the longer search alone.
+    pub fn continued_setup(&self, setup: &Setup, length: usize) -> (Setup, bool) {
+        // The report records its set-up with the sized settling time (`run_conditions`).
+        let plain = |s: &Setup| {
+            let mut s = s.clone();
+            s.conditions = s.run_conditions().ok()?;
+            s.search.length = 1;
+            s.search.starts.clear();
+            Some(s)
+        };
+        let continues = plain(setup).is_some() && plain(setup) == plain(&self.setup);
+        let mut next = setup.clone();
+        next.search.length = length;
+        if continues {
+            next.search.starts = self.optimum_allocations();
+        }
+        (next, continues)
+    }
+
     /// Every optimum's allocation, in [`StudyReport::optima`]'s order and each once: what a
     /// study that continues this one takes as `search.starts` (`study --starts`, the page's
     /// "Search again, longer").

@@ -148,7 +148,7 @@ test("results first: the summary fits one 1280×800 screen, and every certificat
     await other.close();
   });
 
-  await t.test("a warning offers a search twice as long, which runs the study again at ×2", async () => {
+  await t.test("a warning offers a search twice as long, which continues the study at ×2 from its optima", async () => {
     // This study warned (above), so the certificates offer the remedy.
     assert.equal(await page.textContent("#search-longer"), "Search again, ×2 longer");
     const before = await page.evaluate(() => window.trackride.runsStarted());
@@ -158,6 +158,23 @@ test("results first: the summary fits one 1280×800 screen, and every certificat
     const longer = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
     assert.equal(longer.setup.search.length, 2);
     assert.deepEqual({ ...longer.setup, search: undefined }, { ...report.setup, search: undefined });
+    // The set-up was this study's, so the longer one started from its optima (each once, in
+    // run order) and ended at or below every one of them: the single-index optima by value,
+    // the fused ones rated under the longer study's e0 (U = sqrt(Σ w_j D_j²)).
+    const starts = [];
+    for (const o of optima) if (!starts.some((a) => JSON.stringify(a) === JSON.stringify({ ks_n_per_m: o.ks, cs_ns_per_m: o.cs }))) starts.push({ ks_n_per_m: o.ks, cs_ns_per_m: o.cs });
+    assert.deepEqual(longer.setup.search.starts, starts);
+    report.singles.forEach((o, j) => assert.ok(longer.singles[j].value <= o.value, `e0_${j + 1}: ${longer.singles[j].value} after ${o.value}`));
+    const u = (w, pi) => Math.sqrt(pi.reduce((s, p, j) => s + w[j] * ((p - longer.e0[j]) / longer.e0[j]) ** 2, 0));
+    for (const k of ["equal", "expert"]) {
+      const before = u(longer[`weights_${k}`].w, report[k].pi);
+      assert.ok(longer[k].value <= before * (1 + 1e-12), `${k}: U ${longer[k].value} after ${before}`);
+    }
+    // The PSO panel says so, and the starts can be dropped from the set-up.
+    assert.match(await page.textContent("#search-starts"), new RegExp(`from ${starts.length} allocations`));
+    await page.click("#clear-starts");
+    assert.equal(await page.evaluate(() => window.trackride.getSetup().search?.starts), undefined);
+    assert.equal(await page.$("#search-starts"), null);
     // Every swarm ran up to twice the generations: the longer study spent more.
     const spent = (r) => [...r.singles, r.equal, r.expert].reduce((n, o) => n + o.evaluations, 0);
     assert.ok(spent(longer) > spent(report), `${spent(longer)} evaluations at ×2, ${spent(report)} at ×1`);

@@ -55,6 +55,39 @@ export class PsoPanel {
     );
   }
 
+  /**
+   * `search.starts`, when the set-up has any: the allocations every search also starts from
+   * ("Search again, longer" hands over the optima of the study on screen; a link or a
+   * project file may carry them too). Shown, with the way to drop them, because they shape
+   * the result; the core checks them (its errors name `search.starts[i]…` and show here).
+   */
+  #startsLine() {
+    const starts = this.#ui.state.search?.starts ?? [];
+    if (starts.length === 0) return null;
+    const line = h("div", { class: "row-actions", id: "search-starts" });
+    const clear = h(
+      "button",
+      {
+        type: "button",
+        id: "clear-starts",
+        onclick: () => {
+          const { starts: _, ...rest } = this.#ui.state.search ?? {};
+          if (Object.keys(rest).length === 0) delete this.#ui.state.search;
+          else this.#ui.state.search = rest;
+          line.remove();
+          this.#ui.changed();
+        },
+      },
+      "Clear starts",
+    );
+    line.append(
+      h("span", { class: "hint" }, `Starts: every search also starts from ${starts.length} allocation${starts.length === 1 ? "" : "s"} (the optima of the study this one continues), so with the same set-up each optimum matches or betters that study's.`),
+      clear,
+      this.#ui.target("search.starts", line),
+    );
+    return line;
+  }
+
   #build() {
     const p = ["pso"];
     return this.#ui.panel(
@@ -67,6 +100,7 @@ export class PsoPanel {
         this.#methodSelect(),
         this.#lengthSelect(),
       ),
+      this.#startsLine(),
       h(
         "p",
         { class: "note" },
