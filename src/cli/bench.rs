@@ -344,6 +344,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
     let mut only: Option<String> = None;
     let mut refresh = false;
     let mut length = 1usize;
+    let mut continued = false;
     let mut reference_dir: Option<std::path::PathBuf> = Some(REFERENCE_DIR.into());
     let mut p = lexopt::Parser::from_args(args.iter().cloned());
     while let Some(arg) = p.next()? {
@@ -357,6 +358,7 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             Long("only") => only = Some(p.value()?.string()?),
             Long("reference-dir") => reference_dir = Some(p.value()?.string()?.into()),
             Long("refresh") => refresh = true,
+            Long("continued") => continued = true,
             Long("length") => {
                 length = parse_u64(
                     "--length",
@@ -392,7 +394,16 @@ fn bench_optima(args: &[String]) -> Result<(), Failure> {
             // `factor` times longer; it is saved apart from the length-1 references.
             setup.search.length = length;
             let t = Instant::now();
-            let study = run_native(&setup, threads)?;
+            // Continued: a ×1 study first, then the study at `length` from its optima, as the
+            // page's "Search again, longer" runs it (its evaluations are the second study's).
+            let study = if continued {
+                let mut first = setup.clone();
+                first.search.length = 1;
+                let (next, _) = run_native(&first, threads)?.continued_setup(&first, length);
+                run_native(&next, threads)?
+            } else {
+                run_native(&setup, threads)?
+            };
             let reference = reference_run(
                 &setup,
                 factor,

@@ -337,6 +337,10 @@ fn flags(command: &str) -> Vec<Flag> {
                 format!("with --optima: how much longer the reference search is, 1 to {MAX_FACTOR}; default 20"),
             ),
             flag(
+                "--continued",
+                "with --optima: each study at --length N continues a ×1 study of its case from that study's optima (study --starts, the page's Search again), as a designer who follows a warning runs it",
+            ),
+            flag(
                 "--only TAG",
                 "with --optima: only the cases whose tag (road-speed-mode, such as gobi-50-symmetric) contains TAG",
             ),

@@ -482,7 +482,7 @@ pub fn study_text(r: &StudyReport) -> String {
     {
         let _ = writeln!(
             s,
-            "an optimum with a WARNING may improve with a longer search: --length {} (docs/MODEL.md §7)",
+            "an optimum with a WARNING may improve with a longer search: --length {} (with --starts and this study's --json report it continues this study, no optimum worse; docs/MODEL.md §7)",
             (2 * search.length).min(crate::pso::SEARCH_LENGTH.1)
         );
     }

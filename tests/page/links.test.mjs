@@ -142,6 +142,15 @@ test("hostile, truncated and tampered links run nothing and change nothing", asy
   }
   assert.deepEqual(await page.evaluate(() => window.trackride.getSetup()), defaults);
 
+  // Starts a link carries (search.starts) are checked like every other field: one outside
+  // the design box refuses the link by name, and the set-up stays.
+  const n = defaults.vehicle.wheels.length;
+  const start = { ks_n_per_m: Array(n).fill(defaults.design.baseline_ks_n_per_m), cs_ns_per_m: Array(n).fill(defaults.design.baseline_cs_ns_per_m) };
+  const outside = structuredClone(defaults);
+  outside.search = { starts: [start, { ...start, ks_n_per_m: [1, ...start.ks_n_per_m.slice(1)] }] };
+  assert.match(await open(setupFragment(outside)), /could not be used: setup\.search\.starts\[2\]\.ks_n_per_m\[1\]: must be within the design box/);
+  assert.deepEqual(await page.evaluate(() => window.trackride.getSetup()), defaults);
+
   // The page's own link to a non-default set-up, then cut short or altered.
   await page.fill("#f-conditions-seed", "7");
   await until(page, () => window.trackride.getSetup().conditions.seed === 7 && !document.getElementById("run-study").disabled);
