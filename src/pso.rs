@@ -699,11 +699,11 @@ pub struct SearchSettings {
     /// Allocations every search of the study starts from, besides its own structured starts
     /// (both methods): the page's "Search again, longer" hands over the optima of the study on
     /// screen, so the longer study rates each of them in its first generation and can only
-    /// match or better every optimum it continues. Each is placed in the swarm before the
-    /// baseline and the corners, and in the design's variables (the first wheel of each
-    /// group speaks for it, as for the baseline). At most [`MAX_STARTS`] and at most
-    /// `pso.particles`, so each restart's share fits its swarm (`Setup::validate` checks them
-    /// against the vehicle and the design box). Left out of the JSON when empty.
+    /// match or better every optimum it continues. All of them lead the first restart's swarm
+    /// (the other restarts stay independent, for the certificate), in the design's variables
+    /// (the first wheel of each group speaks for it, as for the baseline). At most
+    /// [`MAX_STARTS`] and at most `pso.particles`, so they fit that swarm (`Setup::validate`
+    /// checks them against the vehicle and the design box). Left out of the JSON when empty.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub starts: Vec<Allocation>,
 }

@@ -386,20 +386,22 @@ fn restart_swarms(
 ) -> Result<Vec<(Swarm, usize)>, InputError> {
     let bounds = setup.design.bounds(&setup.vehicle);
     let search = &setup.search;
-    // The setup's starts lead (they are at most `pso.particles`, so each restart's share of
-    // them fits its swarm): the search rates each of them in its first generation.
-    let start: Vec<Vec<f64>> = search
+    // The setup's starts (at most `pso.particles`) lead the first swarm, so the search rates
+    // each of them in its first generation. Only the first: the other restarts stay as
+    // independent as without them, so the certificate still compares a continuation with
+    // fresh searches (given to every restart, they all began in the continued study's basins
+    // and agreed to 0.01 % where the optimum was 1.3 % short).
+    let continued: Vec<Vec<f64>> = search
         .starts
         .iter()
         .map(|a| setup.design.position(&setup.vehicle, a))
-        .chain(start.iter().cloned())
         .collect();
-    let start = &start[..];
     let mut swarms = Vec::new();
     match search.method {
         SearchMethod::Paper => {
             let seed = run_seed(setup.conditions.seed, r, round);
             let n = setup.pso.particles;
+            let start: Vec<Vec<f64>> = continued.iter().chain(start).cloned().collect();
             let swarm = Swarm::with_seeds(
                 setup.pso.clone(),
                 bounds,
@@ -442,11 +444,13 @@ fn restart_swarms(
             for b in 0..restarts {
                 let seed = run_seed(setup.conditions.seed, r, round + 2 * b as u64);
                 let mut initial = latin_hypercube(&bounds, n, run_seed(seed, 7, 0));
-                let mine: Vec<&Vec<f64>> = if every {
+                let own: Vec<&Vec<f64>> = if every {
                     structured.iter().collect()
                 } else {
                     structured.iter().skip(b).step_by(restarts).collect()
                 };
+                let lead = if b == 0 { &continued[..] } else { &[] };
+                let mine = lead.iter().chain(own);
                 for (slot, x) in initial.iter_mut().zip(mine) {
                     slot.clone_from(x);
                 }
