@@ -255,10 +255,17 @@ fn setup() -> impl Strategy<Value = Setup> {
                 s.constraints.ride_limits = ride_limits;
                 s.extra.indexes = extra;
                 s.settle_version();
-                let (search, particles, iterations) = search;
+                let (search, particles, iterations, with_starts) = search;
                 s.search = search;
                 s.pso.particles = particles;
                 s.pso.max_iterations = iterations;
+                if with_starts {
+                    // A continued study's starts: the box's corners and a point inside it,
+                    // as many as the swarm holds.
+                    let mut starts = allocations(&s);
+                    starts.truncate(particles);
+                    s.search.starts = starts;
+                }
                 s.study.history_points = 10;
                 s
             },
@@ -270,8 +277,9 @@ fn setup() -> impl Strategy<Value = Setup> {
 /// (a length that takes the budget past the largest one is refused by name). One draw in
 /// four is a swarm of 200 on a budget of 1 000 to 4 000: below about 1 500 the budget cannot
 /// hold one generation of every search and the study must refuse it by name; above, the
-/// budget binds, and the study must still keep to it.
-fn search() -> impl Strategy<Value = (SearchSettings, usize, usize)> {
+/// budget binds, and the study must still keep to it. One draw in three continues a study
+/// (`search.starts`, see the setup).
+fn search() -> impl Strategy<Value = (SearchSettings, usize, usize, bool)> {
     let small = (
         prop::sample::select(vec![SearchMethod::Robust, SearchMethod::Paper]),
         prop_oneof![Just(1usize), Just(3), 1..=6usize],
@@ -291,9 +299,10 @@ fn search() -> impl Strategy<Value = (SearchSettings, usize, usize)> {
         prop_oneof![3 => small, 1 => tight],
         prop_oneof![Just(0usize), 1..=100usize],
         prop_oneof![3 => Just(1usize), 1 => 1..=8usize],
+        prop_oneof![2 => Just(false), 1 => Just(true)],
     )
         .prop_map(
-            |((method, restarts, budget, (particles, iterations)), polish, length)| {
+            |((method, restarts, budget, (particles, iterations)), polish, length, starts)| {
                 let search = SearchSettings {
                     method,
                     restarts,
@@ -302,7 +311,7 @@ fn search() -> impl Strategy<Value = (SearchSettings, usize, usize)> {
                     length,
                     ..SearchSettings::default()
                 };
-                (search, particles, iterations)
+                (search, particles, iterations, starts)
             },
         )
 }
@@ -424,15 +433,16 @@ fn check_study(s: &Setup, conditions: usize) {
                     "study: {:?} spent {} of {}",
                     s.search.method,
                     spent(&r),
-                    s.search.budget_evaluations
+                    s.search.budget()
                 );
             }
             if s.search.method == SearchMethod::Robust {
+                // The search length multiplies the budget (`SearchSettings::budget`).
                 assert!(
-                    spent(&r) <= s.search.budget_evaluations,
+                    spent(&r) <= s.search.budget(),
                     "the study spent {} evaluations of its budget of {}",
                     spent(&r),
-                    s.search.budget_evaluations
+                    s.search.budget()
                 );
             }
         }
