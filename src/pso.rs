@@ -699,8 +699,9 @@ pub struct SearchSettings {
     /// Allocations every search of the study starts from, besides its own structured starts
     /// (both methods): the page's "Search again, longer" hands over the optima of the study on
     /// screen, so the longer study rates each of them in its first generation and can only
-    /// match or better every optimum it continues. All of them lead the first restart's swarm
-    /// (the other restarts stay independent, for the certificate), in the design's variables
+    /// match or better every optimum it continues. They make a restart of their own (robust
+    /// search: one more restart in the same allowance; the others start as without them, for
+    /// the certificate; the paper's one swarm takes them first), in the design's variables
     /// (the first wheel of each group speaks for it, as for the baseline). At most
     /// [`MAX_STARTS`] and at most `pso.particles`, so they fit that swarm (`Setup::validate`
     /// checks them against the vehicle and the design box). Left out of the JSON when empty.

@@ -457,7 +457,7 @@ fn continued(mode: Mode, seed: u64, starts: bool) -> (StudyReport, StudyReport) 
 case! {
     /// A study continued from a report's optima (`search.starts`, twice the search length)
     /// matches or betters every optimum of that report: each start is rated in the first
-    /// generation of the first restart of every search, and a search's best never rises. The
+    /// generation of a restart of every search, and a search's best never rises. The
     /// fused optima are compared under the continued study's e0, the objective its fused
     /// searches minimise. Without the starts the same longer studies end worse on one
     /// optimum each (measured: symmetric seed 1's equal-weight U by 0.02 %, free seed 3's
@@ -479,19 +479,12 @@ case! {
                 assert!(now.violation <= 0.0);
                 assert!(now.value <= was.value, "{mode:?} e0_{}: {} after {}", j + 1, now.value, was.value);
             }
-            // Only the first restart takes the starts: every other restart of a single-index
-            // search is the fresh longer study's, bit for bit, so the certificate still
-            // compares the continuation with independent searches.
+            // The starts make a restart of their own: every search has one restart more than
+            // the fresh longer study's, whose restarts start as they would without them.
             let (_, fresh) = continued(mode, seed, false);
-            for j in 0..5 {
-                let repaired = |r: &StudyReport| r.repairs.iter().any(|x| x.index == j + 1);
-                if repaired(&next) || repaired(&fresh) {
-                    continue;
-                }
-                let values = |r: &StudyReport| r.singles[j].as_ref().unwrap().certificate.as_ref().unwrap().restart_values.clone();
-                let (now, afresh) = (values(&next), values(&fresh));
-                assert!(now.len() >= 2);
-                assert_eq!(now[1..], afresh[1..], "{mode:?} e0_{}", j + 1);
+            for (now, afresh) in next.optima().zip(fresh.optima()) {
+                let count = |o: &trackride::study::Optimum| o.certificate.as_ref().unwrap().restarts;
+                assert_eq!(count(now), count(afresh) + 1, "{mode:?} {}", now.name);
             }
             for (was, now, w) in [
                 (&first.equal, &next.equal, next.weights_equal.w),

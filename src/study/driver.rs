@@ -286,7 +286,8 @@ fn run_plan(setup: &Setup, allowance: Option<usize>) -> RunPlan {
             let s = search.restart_settings(&setup.pso, d);
             let n = s.particles;
             let mut plan = RunPlan {
-                restarts: search.restarts_for(d),
+                // Starts (a continued study) add a restart of their own: restart_swarms.
+                restarts: search.restarts_for(d) + usize::from(!search.starts.is_empty()),
                 particles: n,
                 generations: s.max_iterations,
                 polish_cap: (search.polish_evaluations_per_variable * d).min(n * s.max_iterations),
@@ -386,11 +387,12 @@ fn restart_swarms(
 ) -> Result<Vec<(Swarm, usize)>, InputError> {
     let bounds = setup.design.bounds(&setup.vehicle);
     let search = &setup.search;
-    // The setup's starts (at most `pso.particles`) lead the first swarm, so the search rates
-    // each of them in its first generation. Only the first: the other restarts stay as
-    // independent as without them, so the certificate still compares a continuation with
-    // fresh searches (given to every restart, they all began in the continued study's basins
-    // and agreed to 0.01 % where the optimum was 1.3 % short).
+    // The setup's starts (at most `pso.particles`) make a restart of their own, the last
+    // (`run_plan` adds it), so the search rates each of them in its first generation while
+    // the other restarts start as they would without them and the certificate still
+    // compares the continuation with independent searches (dealt to every restart, they all
+    // began in the continued study's basins and agreed to 0.01 % where the optimum was 1.3 %
+    // short). A plan cut to one restart gives that one the starts, ahead of its own.
     let continued: Vec<Vec<f64>> = search
         .starts
         .iter()
@@ -441,15 +443,26 @@ fn restart_swarms(
             ]);
             let polish_cap = plan.polish_cap;
             let every = search.structured_starts_every_restart;
+            let fresh = if continued.is_empty() || restarts == 1 {
+                restarts
+            } else {
+                restarts - 1
+            };
             for b in 0..restarts {
                 let seed = run_seed(setup.conditions.seed, r, round + 2 * b as u64);
                 let mut initial = latin_hypercube(&bounds, n, run_seed(seed, 7, 0));
-                let own: Vec<&Vec<f64>> = if every {
+                let own: Vec<&Vec<f64>> = if b >= fresh {
+                    Vec::new()
+                } else if every {
                     structured.iter().collect()
                 } else {
-                    structured.iter().skip(b).step_by(restarts).collect()
+                    structured.iter().skip(b).step_by(fresh).collect()
                 };
-                let lead = if b == 0 { &continued[..] } else { &[] };
+                let lead = if b >= fresh || (b == 0 && fresh == restarts) {
+                    &continued[..]
+                } else {
+                    &[]
+                };
                 let mine = lead.iter().chain(own);
                 for (slot, x) in initial.iter_mut().zip(mine) {
                     slot.clone_from(x);
