@@ -436,9 +436,10 @@ case! {
     }
 }
 
-/// A small study of `mode` and road seed `seed`, and the same study continued at twice the
-/// search length from its optima (`search.starts`, as the page's "Search again, longer").
-fn continued(mode: Mode, seed: u64, starts: bool) -> (StudyReport, StudyReport) {
+/// A small study of `mode` and road seed `seed`, the same study continued at twice the
+/// search length from its optima (`search.starts`, as the page's "Search again, longer"), and
+/// that longer study afresh.
+fn continued(mode: Mode, seed: u64) -> (StudyReport, StudyReport, StudyReport) {
     let mut s = Setup::default();
     s.pso.particles = 12;
     s.pso.max_iterations = 25;
@@ -448,10 +449,9 @@ fn continued(mode: Mode, seed: u64, starts: bool) -> (StudyReport, StudyReport) 
     let first = run_serial(&s).unwrap();
     let (mut next, continues) = first.continued_setup(&s, 2);
     assert!(continues && next.search.length == 2);
-    if !starts {
-        next.search.starts.clear();
-    }
-    (first, run_serial(&next).unwrap())
+    let on = run_serial(&next).unwrap();
+    next.search.starts.clear();
+    (first, on, run_serial(&next).unwrap())
 }
 
 case! {
@@ -464,7 +464,7 @@ case! {
     /// e0_2 by 0.86 %), so a fresh longer search would not keep this promise.
     fn a_continued_study_matches_or_betters_every_optimum_it_continues() {
         for (mode, seed) in [(Mode::Symmetric, 1), (Mode::Free, 3)] {
-            let (first, next) = continued(mode, seed, true);
+            let (first, next, fresh) = continued(mode, seed);
             assert!(next.complete && next.check_passed == Some(true));
             assert_eq!(next.setup.search.starts, first.optimum_allocations());
             // A continued study continues again; an edited set-up only searches longer.
@@ -481,7 +481,6 @@ case! {
             }
             // The starts make a restart of their own: every search has one restart more than
             // the fresh longer study's, whose restarts start as they would without them.
-            let (_, fresh) = continued(mode, seed, false);
             for (now, afresh) in next.optima().zip(fresh.optima()) {
                 let count = |o: &trackride::study::Optimum| o.certificate.as_ref().unwrap().restarts;
                 assert_eq!(count(now), count(afresh) + 1, "{mode:?} {}", now.name);
