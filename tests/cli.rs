@@ -503,9 +503,13 @@ fn study_starts_continues_a_report_and_refuses_what_is_not_one() {
     let (a, b) = (first.to_str().unwrap(), next.to_str().unwrap());
     let (code, _, err) = trackride(&[TINY_STUDY, &["--json", a]].concat());
     assert_eq!(code, 0, "{err}");
-    let (code, _, err) =
+    let (code, out, err) =
         trackride(&[TINY_STUDY, &["--length", "2", "--starts", a, "--json", b]].concat());
     assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("continued study: the last restart of every search started from"),
+        "{out}"
+    );
     let read = |p: &std::path::Path| -> trackride::study::StudyReport {
         serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
     };

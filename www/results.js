@@ -602,8 +602,17 @@ export class Results {
         h("thead", {}, h("tr", {}, ["search", "optimum", "restarts", "best", "worst", "spread", "swarm evals", "polish evals", "polish", "verdict"].map((t) => h("th", { scope: "col" }, t)))),
         body,
       ),
+      this.#continuedNote(report),
       this.#longerOffer(report),
     );
+  }
+
+  /** A continued study (search.starts) says which restart is not independent. */
+  #continuedNote(report) {
+    const n = report?.setup?.search?.starts?.length ?? 0;
+    if (n === 0) return null;
+    const which = report.setup.search.method === "paper" ? "its one swarm started" : "the last restart of every search started";
+    return h("p", { class: "note", id: "cert-continued" }, `This study continues another: ${which} from that study's ${n} optim${n === 1 ? "um" : "a"} (Starts, PSO panel), so no optimum is worse than there; the other restarts are independent.`);
   }
 
   /**

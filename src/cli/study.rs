@@ -430,6 +430,17 @@ pub fn study_text(r: &StudyReport) -> String {
         s,
         "\ncertificate: each restart's final value; spread = (worst − best)/best"
     );
+    let starts = r.setup.search.starts.len();
+    if starts > 0 {
+        let which = match r.setup.search.method {
+            crate::pso::SearchMethod::Paper => "its one swarm",
+            crate::pso::SearchMethod::Robust => "the last restart of every search",
+        };
+        let _ = writeln!(
+            s,
+            "continued study: {which} started from the {starts} optima of the study it continues (--starts); the other restarts are independent"
+        );
+    }
     let _ = writeln!(
         s,
         "{:<8} {:>12} {:>12} {:>9} {:>8} {:>8}  polish",

@@ -170,7 +170,9 @@ test("results first: the summary fits one 1280×800 screen, and every certificat
       const before = u(longer[`weights_${k}`].w, report[k].pi);
       assert.ok(longer[k].value <= before * (1 + 1e-12), `${k}: U ${longer[k].value} after ${before}`);
     }
-    // The PSO panel says so, and the starts can be dropped from the set-up.
+    // The certificates say which restart continued, the PSO panel shows the starts, and
+    // they can be dropped from the set-up.
+    assert.match(await page.textContent("#cert-continued"), new RegExp(`from that study's ${starts.length} optima`));
     assert.match(await page.textContent("#search-starts"), new RegExp(`from ${starts.length} allocations`));
     await page.click("#clear-starts");
     assert.equal(await page.evaluate(() => window.trackride.getSetup().search?.starts), undefined);
