@@ -292,10 +292,12 @@ impl StudyReport {
     }
 
     /// The set-up of "Search again, longer" for this report: `setup` at search length
-    /// `length`, and, when this report is a study of that same set-up (its search length and
-    /// starts and the sized settling time aside), starting from this report's optima, so that every optimum of the longer
-    /// study matches or betters this one's. The flag says whether it continues; a set-up
-    /// edited since the study gets the longer search alone.
+    /// `length`, and, when this report is a study of that same set-up (its search length,
+    /// starts and sized settling time aside), starting from this report's optima, so that
+    /// every optimum of the longer study matches or betters this one's. The flag says
+    /// whether it continues; a set-up edited since the study gets the longer search alone.
+    /// (A swarm smaller than the optima are many cannot take them all: validation refuses
+    /// such starts, and the page then runs the longer search alone.)
     pub fn continued_setup(&self, setup: &Setup, length: usize) -> (Setup, bool) {
         // The report records its set-up with the sized settling time (`run_conditions`).
         let plain = |s: &Setup| {
