@@ -315,8 +315,18 @@ impl Setup {
         let d = &self.design;
         for (i, a) in starts.iter().enumerate() {
             for (name, values, [lo, hi], unit) in [
-                ("ks_n_per_m", &a.ks_n_per_m, d.ks_bounds_n_per_m, "N/m"),
-                ("cs_ns_per_m", &a.cs_ns_per_m, d.cs_bounds_ns_per_m, "N s/m"),
+                (
+                    "ks_n_per_m",
+                    &a.ks_n_per_m,
+                    d.ks_bounds_n_per_m,
+                    "N/m (the design box)",
+                ),
+                (
+                    "cs_ns_per_m",
+                    &a.cs_ns_per_m,
+                    d.cs_bounds_ns_per_m,
+                    "N s/m (the design box)",
+                ),
             ] {
                 let field = format!("search.starts[{}].{name}", i + 1);
                 if values.len() != wheels {
@@ -326,13 +336,12 @@ impl Setup {
                     ));
                 }
                 for (j, &v) in values.iter().enumerate() {
-                    // Written so that NaN fails as well.
-                    if !(v >= lo && v <= hi) {
-                        return Err(InputError::new(
-                            format!("{field}[{}]", j + 1),
-                            format!("must be within the design box, {lo} to {hi} {unit}, got {v}"),
-                        ));
-                    }
+                    crate::error::check_range_with(
+                        || format!("{field}[{}]", j + 1),
+                        v,
+                        (lo, hi),
+                        unit,
+                    )?;
                 }
             }
         }

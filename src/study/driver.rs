@@ -458,7 +458,8 @@ fn restart_swarms(
                 } else {
                     structured.iter().skip(b).step_by(fresh).collect()
                 };
-                let lead = if b >= fresh || (b == 0 && fresh == restarts) {
+                // The continuation is the last restart (the only one in a plan cut to one).
+                let lead = if b + 1 == restarts {
                     &continued[..]
                 } else {
                     &[]

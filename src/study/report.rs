@@ -307,7 +307,8 @@ impl StudyReport {
             s.search.starts.clear();
             Some(s)
         };
-        let continues = plain(setup).is_some() && plain(setup) == plain(&self.setup);
+        let mine = plain(setup);
+        let continues = mine.is_some() && mine == plain(&self.setup);
         let mut next = setup.clone();
         next.search.length = length;
         if continues {

@@ -148,7 +148,7 @@ test("hostile, truncated and tampered links run nothing and change nothing", asy
   const start = { ks_n_per_m: Array(n).fill(defaults.design.baseline_ks_n_per_m), cs_ns_per_m: Array(n).fill(defaults.design.baseline_cs_ns_per_m) };
   const outside = structuredClone(defaults);
   outside.search = { starts: [start, { ...start, ks_n_per_m: [1, ...start.ks_n_per_m.slice(1)] }] };
-  assert.match(await open(setupFragment(outside)), /could not be used: setup\.search\.starts\[2\]\.ks_n_per_m\[1\]: must be within the design box/);
+  assert.match(await open(setupFragment(outside)), /could not be used: setup\.search\.starts\[2\]\.ks_n_per_m\[1\]: must be a number from 81600 to 339000 N\/m \(the design box\), got 1/);
   assert.deepEqual(await page.evaluate(() => window.trackride.getSetup()), defaults);
 
   // The page's own link to a non-default set-up, then cut short or altered.

@@ -18,12 +18,14 @@ export class PsoPanel {
   }
 
   /**
-   * Sets `search[key]` in the set-up. The core leaves `search` out while it holds the defaults
-   * (old links and reports stay as they were), so a key at its default is dropped, and then
-   * `search` itself when nothing else is set there; other keys a link or file brought stay.
+   * Sets `search[key]` in the set-up (`undefined` drops it). The core leaves `search` out while
+   * it holds the defaults (old links and reports stay as they were), so a key at its default
+   * is dropped, and then `search` itself when nothing else is set there; other keys a link or
+   * file brought stay.
    */
   #setSearch(key, value) {
     const search = { ...(this.#ui.state.search ?? {}), [key]: value };
+    if (value === undefined) delete search[key];
     for (const [k, d] of Object.entries(SEARCH_DEFAULTS)) if (search[k] === d) delete search[k];
     if (Object.keys(search).length === 0) delete this.#ui.state.search;
     else this.#ui.state.search = search;
@@ -71,9 +73,7 @@ export class PsoPanel {
         type: "button",
         id: "clear-starts",
         onclick: () => {
-          const { starts: _, ...rest } = this.#ui.state.search ?? {};
-          if (Object.keys(rest).length === 0) delete this.#ui.state.search;
-          else this.#ui.state.search = rest;
+          this.#setSearch("starts", undefined);
           line.remove();
           this.#ui.changed();
         },
