@@ -252,3 +252,47 @@ fn the_fast_evaluator_agrees_with_the_time_domain_run_at_the_corners() {
         }
     }
 }
+
+/// A generation rated at once gives every allocation the bits a call of its own gives it,
+/// whichever allocations share its window scans: 40 allocations spread over each mode's box
+/// (corners included, so some wheels need their exact maximum and others are settled by
+/// their bound), with and without the front-wheel rule and with a travel limit the spread
+/// reaches, and an allocation the vehicle refuses in the middle, which keeps its place.
+/// Each also gets the full evaluation's indexes and violation.
+#[test]
+fn a_generation_rated_at_once_gives_each_allocation_its_own_bits() {
+    for mode in [Mode::Symmetric, Mode::Free, Mode::Uniform] {
+        let mut setup = Setup::default();
+        setup.design.mode = mode;
+        let mut generation = trackride::response::steady::bench_generation(&setup);
+        generation.extend(corners(&setup));
+        let mut refused = generation[7].clone();
+        refused.ks_n_per_m[3] = -1.0;
+        generation.insert(7, refused);
+        for (front_wheel_rule, travel_limit_m) in [(true, None), (false, None), (true, Some(0.03))]
+        {
+            let c = Constraints {
+                front_wheel_rule,
+                travel_limit_m,
+                ..setup.constraints.clone()
+            };
+            let ev = Evaluator::new(&setup.vehicle, &setup.conditions, &c).unwrap();
+            let batch = ev.evaluate_objective_batch(&generation);
+            assert_eq!(batch.len(), generation.len());
+            for (k, (rated, a)) in batch.iter().zip(&generation).enumerate() {
+                match (rated, ev.evaluate_objective(a)) {
+                    (Ok(b), Ok(single)) => {
+                        assert_eq!(b, &single, "{mode:?}, allocation {k}");
+                        // And the full evaluation's indexes and violation, which scans
+                        // every wheel of its own.
+                        let full = ev.evaluate(a).unwrap();
+                        assert_eq!((b.pi, b.violation), (full.pi, full.violation));
+                    }
+                    (Err(b), Err(single)) => assert_eq!(b.to_string(), single.to_string()),
+                    (b, single) => panic!("allocation {k}: batch {b:?}, alone {single:?}"),
+                }
+            }
+            assert!(batch[7].is_err(), "the refused allocation keeps its place");
+        }
+    }
+}
