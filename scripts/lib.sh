@@ -151,6 +151,15 @@ ensure_chromium() {
   [[ -x "$CHROMEDRIVER_BIN" ]] || die "chromedriver not found at $CHROMEDRIVER_BIN after install"
 }
 
+# valgrind (callgrind), for scripts/count-instructions only.
+ensure_valgrind() {
+  command -v valgrind >/dev/null && return 0
+  info "installing valgrind via apt"
+  _as_root apt-get update
+  _as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y valgrind
+  command -v valgrind >/dev/null || die "valgrind not found after install"
+}
+
 # ----------------------------------------------------------------- node ---
 
 # npm ci, skipped when node_modules already matches package-lock.json.
