@@ -470,11 +470,15 @@ struct LongerSearch {
     setup: Setup,
     /// Whether the setup continues the report's optima (`search.starts`).
     continued: bool,
+    /// Why a study of this very set-up is not continued (`Continuation::note`), if so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    note: Option<String>,
 }
 
 /// The page's "Search again, longer": the form's set-up at search length `length`,
 /// continuing the report's optima when the report is a study of that set-up
-/// (`StudyReport::continued_setup`). `{setup, continued}`.
+/// (`StudyReport::continued_setup`). `{setup, continued, note?}`: the note says why a study of
+/// this set-up is not continued (a swarm too small for its optima).
 #[wasm_bindgen]
 pub fn search_longer_setup(
     setup: JsValue,
@@ -483,9 +487,13 @@ pub fn search_longer_setup(
 ) -> Result<JsValue, JsValue> {
     let s = setup_from(setup)?;
     let r: crate::study::StudyReport = from_user(report, "report")?;
-    let (setup, continued) = r.continued_setup(&s, length);
+    let (setup, continuation) = r.continued_setup(&s, length);
     setup.validate().map_err(input_error)?;
-    to_js(&LongerSearch { setup, continued })
+    to_js(&LongerSearch {
+        setup,
+        continued: continuation.continues(),
+        note: continuation.note(),
+    })
 }
 
 /// The speed sweep as CSV, or null without a sweep.

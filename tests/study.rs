@@ -10,7 +10,7 @@ use trackride::objective::{fused, normalise, Design, Mode, Weights, PAPER_EXPERT
 use trackride::pso::SearchMethod;
 use trackride::response::Evaluator;
 use trackride::setup::Setup;
-use trackride::study::{run_serial, RunName, StudyReport, Table3};
+use trackride::study::{run_serial, Continuation, RunName, StudyReport, Table3};
 use trackride::vehicle::Vehicle;
 
 #[macro_use]
@@ -447,8 +447,8 @@ fn continued(mode: Mode, seed: u64) -> (StudyReport, StudyReport, StudyReport) {
     s.design.mode = mode;
     s.conditions.seed = seed;
     let first = run_serial(&s).unwrap();
-    let (mut next, continues) = first.continued_setup(&s, 2);
-    assert!(continues && next.search.length == 2);
+    let (mut next, continuation) = first.continued_setup(&s, 2);
+    assert!(continuation.continues() && next.search.length == 2);
     let on = run_serial(&next).unwrap();
     next.search.starts.clear();
     (first, on, run_serial(&next).unwrap())
@@ -468,11 +468,24 @@ case! {
             assert!(next.complete && next.check_passed == Some(true));
             assert_eq!(next.setup.search.starts, first.optimum_allocations());
             // A continued study continues again; an edited set-up only searches longer.
-            assert!(next.continued_setup(&next.setup, 4).1);
+            assert!(next.continued_setup(&next.setup, 4).1.continues());
             let mut edited = first.setup.clone();
             edited.conditions.speed_kmh += 1.0;
-            let (longer, continues) = first.continued_setup(&edited, 2);
-            assert!(!continues && longer.search.starts.is_empty() && longer.search.length == 2);
+            let (longer, continuation) = first.continued_setup(&edited, 2);
+            assert_eq!(continuation, Continuation::Edited);
+            assert!(longer.search.starts.is_empty() && longer.search.length == 2);
+            assert!(continuation.note().is_none());
+            // A swarm with fewer particles than the optima cannot take them as starts: the
+            // longer search alone, and a note that says so (the report's own set-up with a
+            // smaller swarm would be an edit, so the report is made to claim one).
+            let optima = first.optimum_allocations().len();
+            let mut small = first.clone();
+            small.setup.pso.particles = optima - 1;
+            let (alone, continuation) = small.continued_setup(&small.setup, 2);
+            assert_eq!(continuation, Continuation::NoRoom { optima, room: optima - 1 });
+            assert!(alone.search.starts.is_empty() && alone.validate().is_ok());
+            let note = continuation.note().unwrap();
+            assert!(note.contains(&format!("{optima} optima")), "{note}");
             let e0 = next.e0.unwrap();
             for j in 0..5 {
                 let (was, now) = (first.singles[j].as_ref().unwrap(), next.singles[j].as_ref().unwrap());

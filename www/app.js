@@ -337,7 +337,11 @@ async function main() {
       const report = reportOnScreen();
       if (report) {
         try {
-          next = core.search_longer_setup(s, report, length).setup;
+          const longer = core.search_longer_setup(s, report, length);
+          next = longer.setup;
+          // A study of this very set-up that cannot be continued says why.
+          if (longer.note) notices.show("longer", longer.note);
+          else notices.clear("longer");
         } catch {
           // The form's own validation shows what is wrong with it.
         }

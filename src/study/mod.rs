@@ -31,8 +31,8 @@ pub use job::{Job, JobOutput, JobRunner, Responses, Task};
 pub use native::run_native;
 pub use native::run_serial;
 pub use report::{
-    Baseline, Certificate, ConditionReport, DutyReport, ModalSet, Optimum, Repair, ResponseSet,
-    RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
+    Baseline, Certificate, ConditionReport, Continuation, DutyReport, ModalSet, Optimum, Repair,
+    ResponseSet, RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
     SPREAD_WARNING_PERCENT,
 };
 pub use wire::{decode_output, encode_output};

@@ -294,11 +294,11 @@ impl StudyReport {
     /// The set-up of "Search again, longer" for this report: `setup` at search length
     /// `length`, and, when this report is a study of that same set-up (its search length,
     /// starts and sized settling time aside), starting from this report's optima, so that
-    /// every optimum of the longer study matches or betters this one's. The flag says
-    /// whether it continues; a set-up edited since the study gets the longer search alone.
-    /// (A swarm smaller than the optima are many cannot take them all: validation refuses
-    /// such starts, and the page then runs the longer search alone.)
-    pub fn continued_setup(&self, setup: &Setup, length: usize) -> (Setup, bool) {
+    /// every optimum of the longer study matches or betters this one's. The second value
+    /// says whether it continues, and why not: a set-up edited since the study, or a swarm
+    /// with fewer particles than the report has optima (each start takes a particle), gets
+    /// the longer search alone.
+    pub fn continued_setup(&self, setup: &Setup, length: usize) -> (Setup, Continuation) {
         // The report records its set-up with the sized settling time (`run_conditions`).
         let plain = |s: &Setup| {
             let mut s = s.clone();
@@ -308,13 +308,20 @@ impl StudyReport {
             Some(s)
         };
         let mine = plain(setup);
-        let continues = mine.is_some() && mine == plain(&self.setup);
         let mut next = setup.clone();
         next.search.length = length;
-        if continues {
-            next.search.starts = self.optimum_allocations();
+        next.search.starts.clear();
+        if mine.is_none() || mine != plain(&self.setup) {
+            return (next, Continuation::Edited);
         }
-        (next, continues)
+        let starts = self.optimum_allocations();
+        let room = crate::pso::MAX_STARTS.min(setup.pso.particles);
+        if starts.len() > room {
+            let optima = starts.len();
+            return (next, Continuation::NoRoom { optima, room });
+        }
+        next.search.starts = starts;
+        (next, Continuation::Continues)
     }
 
     /// Every optimum's allocation, in [`StudyReport::optima`]'s order and each once: what a
@@ -332,6 +339,35 @@ impl StudyReport {
             }
         }
         out
+    }
+}
+
+/// Whether [`StudyReport::continued_setup`] continues the report, and why not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Continuation {
+    /// The longer study also starts from the report's optima.
+    Continues,
+    /// The set-up is no longer the report's: the longer search alone.
+    Edited,
+    /// The report has `optima` distinct optima and the swarm takes at most `room` starts
+    /// (one per particle, at most [`crate::pso::MAX_STARTS`]): the longer search alone.
+    NoRoom { optima: usize, room: usize },
+}
+
+impl Continuation {
+    pub fn continues(self) -> bool {
+        self == Continuation::Continues
+    }
+
+    /// What the page says when a report's study could have been continued but is not.
+    pub fn note(self) -> Option<String> {
+        match self {
+            Continuation::NoRoom { optima, room } => Some(format!(
+                "This longer search starts afresh, so an optimum may come back worse than in the study it follows: that study has {optima} optima and the swarm takes at most {room} starts (one per particle, at most {}).",
+                crate::pso::MAX_STARTS
+            )),
+            Continuation::Continues | Continuation::Edited => None,
+        }
     }
 }
 

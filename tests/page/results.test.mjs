@@ -3,7 +3,9 @@
 // copy-link button) fills one 1280×800 screen without the user scrolling. Every search's
 // certificate on the page equals the report's, and the warning shows exactly when a search's
 // restarts ended more than 0.5 % apart (or one ended infeasible). The convergence figure draws
-// each search's restarts. The link copied from the summary reopens the study's set-up.
+// each search's restarts. The link copied from the summary reopens the study's set-up. "Search
+// again, longer" continues the study from its optima, or, when the swarm has fewer particles
+// than the study has optima, searches afresh and says so in a notice.
 import assert from "node:assert/strict";
 import { test } from "node:test";
 import { fmt, fmtFixed, table3Rows } from "../../www/format.js";
@@ -186,5 +188,26 @@ test("results first: the summary fits one 1280×800 screen, and every certificat
     else assert.equal(await page.$("#search-longer"), null);
   });
 
+  assertNoErrors(errors);
+});
+
+test("a swarm too small to start from every optimum searches longer afresh, and the page says why", async (t) => {
+  const { page, errors } = await openPage(t, "/");
+  await pageReady(page);
+  // Six particles take at most six starts; this study (seed 1) has seven distinct optima and
+  // its certificates warn, so the remedy is on offer but cannot continue the study.
+  await setBudget(page, { particles: 6, iterations: 30 });
+  assert.equal(await runStudy(page), "done");
+  const report = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
+  const optima = new Set([...report.singles, report.equal, report.expert].map((o) => JSON.stringify([o.ks, o.cs]))).size;
+  assert.equal(optima, 7);
+  const before = await page.evaluate(() => window.trackride.runsStarted());
+  await page.click("#search-longer");
+  await until(page, (n) => window.trackride.runsStarted() > n && window.trackride.runStatus() === "done", before);
+  const longer = JSON.parse(await page.evaluate(() => window.trackride.lastReportJson()));
+  assert.equal(longer.setup.search.length, 2);
+  assert.equal(longer.setup.search.starts, undefined);
+  assert.match(await page.textContent("#notice-longer"), /starts afresh, so an optimum may come back worse than in the study it follows: that study has 7 optima and the swarm takes at most 6 starts/);
+  assert.equal(await page.$("#cert-continued"), null);
   assertNoErrors(errors);
 });
