@@ -253,8 +253,8 @@ fn the_fast_evaluator_agrees_with_the_time_domain_run_at_the_corners() {
     }
 }
 
-/// A generation rated at once gives every allocation the bits a call of its own gives it,
-/// whichever allocations share its window scans: 40 allocations spread over each mode's box
+/// A generation rated at once (one scratch space for the batch) gives every allocation the
+/// bits a call of its own gives it: 40 allocations spread over each mode's box
 /// (corners included, so some wheels need their exact maximum and others are settled by
 /// their bound), with and without the front-wheel rule and with a travel limit the spread
 /// reaches, and an allocation the vehicle refuses in the middle, which keeps its place.

@@ -480,25 +480,17 @@ impl Evaluator {
         &self,
         allocs: &[Allocation],
     ) -> Vec<Result<Indexes, InputError>> {
-        let loads: Vec<_> = allocs.iter().map(|a| self.steady_loads(a)).collect();
-        let valid: Vec<&Allocation> = allocs
+        let mut ws = steady::Workspace::default();
+        allocs
             .iter()
-            .zip(&loads)
-            .filter_map(|(a, l)| l.is_ok().then_some(a))
-            .collect();
-        let mut summaries = self
-            .plan
-            .evaluate_objective_batch(
-                &valid,
-                self.constraints.front_wheel_rule,
-                self.constraints.travel_limit_m,
-            )
-            .into_iter();
-        loads
-            .into_iter()
-            .map(|l| {
-                let loads = l?;
-                let s = summaries.next().expect("one summary per valid allocation");
+            .map(|alloc| {
+                let loads = self.steady_loads(alloc)?;
+                let s = self.plan.evaluate_objective_in(
+                    &mut ws,
+                    alloc,
+                    self.constraints.front_wheel_rule,
+                    self.constraints.travel_limit_m,
+                );
                 Ok(self.indexes(&s, &loads))
             })
             .collect()

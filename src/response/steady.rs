@@ -639,8 +639,7 @@ pub fn bench_generation(setup: &crate::setup::Setup) -> Vec<Allocation> {
 /// Scratch space of the fast evaluator, kept across the evaluations of a batch.
 #[derive(Debug, Default)]
 pub struct Workspace {
-    /// Per lane group, `harmonics` rows of `[re; LANES] [im; LANES]`: each wheel's `Y_k`
-    /// (the objective-only evaluation keeps every allocation's groups, one after another).
+    /// Per lane group, `harmonics` rows of `[re; LANES] [im; LANES]`: each wheel's `Y_k`.
     coef: Vec<f64>,
     /// One group's periodic signal, `samples` rows of the same layout.
     periodic: Vec<f64>,
@@ -649,30 +648,26 @@ pub struct Workspace {
     inv: Vec<[f64; 2 * LANES]>,
     /// One group's window scan.
     scan: WindowScratch,
-    /// The objective-only evaluation's periodic signals: every lane group of every
-    /// allocation rated together.
-    signals: Vec<f64>,
+    /// The objective-only evaluation's periodic signals of the groups after the first.
+    rest: Vec<f64>,
 }
 
-/// Sizes `coef` for `wheels` signals of `harmonics` rows in lane groups of [`LANES`]. The
-/// solve writes every wheel's entries, so only the lanes past the last wheel are zeroed
-/// (their transforms are never read, but stay finite), not the whole buffer each call.
-fn zero_spare_lanes(coef: &mut [f64], wheels: usize, harmonics: usize) {
-    let groups = wheels.div_ceil(LANES);
-    let used = wheels - (groups - 1) * LANES;
-    if used < LANES {
-        let last = &mut coef[(groups - 1) * harmonics * ROW..groups * harmonics * ROW];
-        for row in last.chunks_exact_mut(ROW) {
-            row[used..LANES].fill(0.0);
-            row[LANES + used..].fill(0.0);
+impl Workspace {
+    /// Sizes the lane groups' harmonic rows for `wheels` signals of `harmonics` rows. The
+    /// solve writes every wheel's entries, so only the lanes past the last wheel are zeroed
+    /// (their transforms are never read, but stay finite), not the whole buffer each call.
+    fn prepare_coef(&mut self, groups: usize, wheels: usize, harmonics: usize) {
+        self.coef.resize(groups * harmonics * ROW, 0.0);
+        let used = wheels - (groups - 1) * LANES;
+        if used < LANES {
+            let last = &mut self.coef[(groups - 1) * harmonics * ROW..];
+            for row in last.chunks_exact_mut(ROW) {
+                row[used..LANES].fill(0.0);
+                row[LANES + used..].fill(0.0);
+            }
         }
     }
 }
-
-/// Allocations [`SteadyPlan::evaluate_objective_batch_in`] rates together: two fill a window
-/// scan with their wheel 1 and front wheels. Each keeps its lane groups' periodic signals
-/// until its chunk is done (192 KiB for 12 wheels on 1 024 samples), which stays in cache.
-const OBJECTIVE_CHUNK: usize = 2;
 
 /// Rows of the window a block of [`WindowScratch::block_max`] covers.
 const BLOCK_ROWS: usize = 16;
@@ -778,9 +773,8 @@ impl SteadyPlan {
         let nw = self.wheels;
         let nh = self.harmonics();
         let groups = nw.div_ceil(LANES);
-        ws.coef.resize(groups * nh * ROW, 0.0);
-        zero_spare_lanes(&mut ws.coef, nw, nh);
-        let sums = self.solve_fast(alloc, &self.full_slot, &mut ws.inv, &mut ws.coef);
+        ws.prepare_coef(groups, nw, nh);
+        let sums = self.solve_fast(alloc, &self.full_slot, ws);
         let mut disp_max_m = Vec::with_capacity(nw);
         let mut limit_hits = Vec::with_capacity(nw);
         let mut work = Vec::with_capacity(nw);
@@ -845,6 +839,10 @@ impl SteadyPlan {
     /// exactly 0 there whatever its maximum: its window is never scanned, and `disp_max_m`
     /// holds that bound instead of the maximum (its `limit_hits` is 0, as the bound proves).
     /// Reports and anything that shows per-wheel maxima use [`SteadyPlan::evaluate_in`].
+    ///
+    /// Wheel 1 and the front wheels share the first lane group and are settled first; the
+    /// other groups are synthesised, bounded, and only the wheels that need it are packed
+    /// into groups for the window scan (a lane's scan does not depend on its neighbours).
     pub fn evaluate_objective_in(
         &self,
         ws: &mut Workspace,
@@ -852,232 +850,95 @@ impl SteadyPlan {
         front_wheel_rule: bool,
         travel_limit_m: Option<f64>,
     ) -> Summary {
-        let mut out = Vec::with_capacity(1);
-        self.objective_chunk(ws, &[alloc], front_wheel_rule, travel_limit_m, &mut out);
-        out.swap_remove(0)
-    }
-
-    /// [`SteadyPlan::evaluate_objective_batch_in`] in this thread's scratch space, which a
-    /// search's next generation then finds sized.
-    pub fn evaluate_objective_batch(
-        &self,
-        allocs: &[&Allocation],
-        front_wheel_rule: bool,
-        travel_limit_m: Option<f64>,
-    ) -> Vec<Summary> {
-        with_scratch(|ws| {
-            self.evaluate_objective_batch_in(ws, allocs, front_wheel_rule, travel_limit_m)
-        })
-    }
-
-    /// [`SteadyPlan::evaluate_objective_in`] for each allocation, in order, bit for bit: a
-    /// generation rated at once. The allocations go [`OBJECTIVE_CHUNK`] at a time, and the
-    /// window scans of a chunk are shared: a scan rates [`LANES`] signals whichever
-    /// allocation they belong to (a lane's scan does not depend on its neighbours), so two
-    /// allocations' wheel 1 and front wheels fill one scan, and the wheels their bounds leave
-    /// open are packed together too, instead of each allocation scanning a lane group for
-    /// one or two of them.
-    pub fn evaluate_objective_batch_in(
-        &self,
-        ws: &mut Workspace,
-        allocs: &[&Allocation],
-        front_wheel_rule: bool,
-        travel_limit_m: Option<f64>,
-    ) -> Vec<Summary> {
-        let mut out = Vec::with_capacity(allocs.len());
-        for chunk in allocs.chunks(OBJECTIVE_CHUNK) {
-            self.objective_chunk(ws, chunk, front_wheel_rule, travel_limit_m, &mut out);
-        }
-        out
-    }
-
-    /// Rates `allocs` (at most a few: each keeps all its lane groups' periodic signals) into
-    /// `out`. Every allocation is solved and synthesised first. Then wheel 1 and the front
-    /// wheels of all of them are scanned and settled, packed [`LANES`] to a scan; the last
-    /// scan's spare lanes take the next wheels of the first lane group (the wheels nearest the
-    /// front, the likeliest to need their maximum), settled from that scan only where their
-    /// bound does not settle them. Last, every other wheel is bounded, and the ones left open
-    /// are packed into scans and settled.
-    fn objective_chunk(
-        &self,
-        ws: &mut Workspace,
-        allocs: &[&Allocation],
-        front_wheel_rule: bool,
-        travel_limit_m: Option<f64>,
-        out: &mut Vec<Summary>,
-    ) {
         let nw = self.wheels;
         let nh = self.harmonics();
+        let m = self.samples;
         let groups = nw.div_ceil(LANES);
-        let (group_len, signal_len) = (nh * ROW, self.samples * ROW);
-        let n = allocs.len();
-        let Workspace {
-            coef,
-            periodic,
-            inv,
-            scan,
-            signals,
-        } = ws;
-        coef.resize(n * groups * group_len, 0.0);
-        signals.resize(n * groups * signal_len, 0.0);
-        let mut sums = Vec::with_capacity(n);
-        // Each lane group's largest |S|², `[allocation * groups + group]`: found with the
-        // transform for the later groups, and for the first only if some wheel of it was
-        // not scanned (a scan finds it too).
-        let mut max_abs2 = vec![None; n * groups];
-        for (p, alloc) in allocs.iter().enumerate() {
-            let own = p * groups * group_len..(p + 1) * groups * group_len;
-            zero_spare_lanes(&mut coef[own.clone()], nw, nh);
-            sums.push(self.solve_fast(alloc, &self.objective_slot, inv, &mut coef[own]));
-            for g in p * groups..(p + 1) * groups {
-                let signal = &mut signals[g * signal_len..(g + 1) * signal_len];
-                self.fft
-                    .run_lanes(&coef[g * group_len..(g + 1) * group_len], nh, signal);
-                if g > p * groups {
-                    max_abs2[g] = Some(periodic_max_abs2(signal));
-                }
-            }
-        }
-        // Per allocation and wheel, `[allocation * wheels + wheel]`.
-        let mut disp_max_m = vec![0.0; n * nw];
-        let mut limit_hits = vec![0; n * nw];
-        // Per allocation and slot: its wheel is settled.
-        let mut done = vec![false; n * nw];
-        let must = |slot: usize| {
-            let i = self.objective_wheel[slot];
-            i == 0 || (front_wheel_rule && self.front[self.side[i]] == i)
-        };
-        // Whether wheel `i` of allocation `p`, bounded by `bound`, adds 0 to the violation:
-        // its front wheel is a must, settled by then.
-        let settled = |p: usize, i: usize, bound: f64, disp: &[f64]| {
-            (!front_wheel_rule || bound <= disp[p * nw + self.front[self.side[i]]])
+        let group_len = nh * ROW;
+        ws.prepare_coef(groups, nw, nh);
+        let sums = self.solve_fast(alloc, &self.objective_slot, ws);
+        let mut disp_max_m = vec![0.0; nw];
+        let mut limit_hits = vec![0; nw];
+        let must = |i: usize| i == 0 || (front_wheel_rule && self.front[self.side[i]] == i);
+        // Whether wheel `i`, bounded by `bound`, adds 0 to the violation: its front wheel is
+        // settled by then (the front wheels are in the first group, settled before the rest).
+        let settled = |i: usize, bound: f64, disp: &[f64]| {
+            (!front_wheel_rule || bound <= disp[self.front[self.side[i]]])
                 && travel_limit_m.is_none_or(|t| bound <= t)
         };
-        // A lane is (allocation, slot). The musts first, then the first group's other slots
-        // to fill the last scan's lanes.
-        let first_group = 0..nw.min(LANES);
-        let mut lanes: Vec<(usize, usize)> = (0..n)
-            .flat_map(|p| {
-                first_group
-                    .clone()
-                    .filter(|&s| must(s))
-                    .map(move |s| (p, s))
-            })
-            .collect();
-        let spare = (LANES - lanes.len() % LANES) % LANES;
-        lanes.extend(
-            (0..n)
-                .flat_map(|p| {
-                    first_group
-                        .clone()
-                        .filter(|&s| !must(s))
-                        .map(move |s| (p, s))
-                })
-                .take(spare),
-        );
-        // First the musts' scans (`first` true), then the scans of the wheels left open.
-        for first in [true, false] {
-            for pack in lanes.chunks(LANES) {
-                let mut found = self
-                    .scan_pack(pack, groups, signals, periodic, scan, travel_limit_m)
-                    .map(Some);
-                // A pack's musts are settled before its other lanes, which may need them.
-                for musts in [true, false] {
-                    for (&(p, slot), sc) in pack.iter().zip(found.iter_mut()) {
-                        if first && must(slot) != musts {
-                            continue;
-                        }
-                        let Some(sc) = sc.take() else { continue };
-                        let i = self.objective_wheel[slot];
-                        done[p * nw + slot] = true;
-                        if first && !musts {
-                            let bound = self.objective_bound(sc.max_abs2);
-                            if settled(p, i, bound, &disp_max_m) {
-                                disp_max_m[p * nw + i] = bound;
-                                continue;
-                            }
-                        }
-                        let g = p * groups + slot / LANES;
-                        let rows = &coef[g * group_len..(g + 1) * group_len];
-                        limit_hits[p * nw + i] = sc.hits;
-                        disp_max_m[p * nw + i] = self.settle_lane(rows, slot % LANES, sc, scan).0;
+        ws.periodic.resize(m * ROW, 0.0);
+        self.fft
+            .run_lanes(&ws.coef[..group_len], nh, &mut ws.periodic);
+        let scan = self.scan_group(&ws.periodic, &mut ws.scan, travel_limit_m);
+        let mut first: [Option<Scan>; LANES] = scan.map(Some);
+        for musts in [true, false] {
+            for (l, sc) in first.iter_mut().enumerate().take(LANES.min(nw)) {
+                let i = self.objective_wheel[l];
+                if must(i) != musts {
+                    continue;
+                }
+                let Some(sc) = sc.take() else { continue };
+                if !musts {
+                    let bound = self.objective_bound(sc.max_abs2);
+                    if settled(i, bound, &disp_max_m) {
+                        disp_max_m[i] = bound;
+                        continue;
                     }
                 }
+                limit_hits[i] = sc.hits;
+                disp_max_m[i] = self
+                    .settle_lane(&ws.coef[..group_len], l, sc, &mut ws.scan)
+                    .0;
             }
-            if !first {
-                break;
-            }
-            // Every wheel not settled yet is bounded, and left open if its bound does not do.
-            lanes.clear();
-            for p in 0..n {
-                for slot in (0..nw).filter(|&s| !done[p * nw + s]) {
-                    let g = p * groups + slot / LANES;
-                    let group = *max_abs2[g].get_or_insert_with(|| {
-                        periodic_max_abs2(&signals[g * signal_len..(g + 1) * signal_len])
-                    });
-                    let i = self.objective_wheel[slot];
-                    let bound = self.objective_bound(group[slot % LANES]);
-                    if settled(p, i, bound, &disp_max_m) {
-                        disp_max_m[p * nw + i] = bound;
-                    } else {
-                        lanes.push((p, slot));
-                    }
+        }
+        // The other groups: synthesise, bound, and keep the lanes the bound does not settle.
+        ws.rest.resize(groups.saturating_sub(1) * m * ROW, 0.0);
+        let mut open: Vec<usize> = Vec::new();
+        for g in 1..groups {
+            let periodic = &mut ws.rest[(g - 1) * m * ROW..g * m * ROW];
+            self.fft
+                .run_lanes(&ws.coef[g * group_len..(g + 1) * group_len], nh, periodic);
+            let max_abs2 = periodic_max_abs2(periodic);
+            for (l, &a2) in max_abs2.iter().enumerate() {
+                let slot = g * LANES + l;
+                if slot >= nw {
+                    break;
+                }
+                let i = self.objective_wheel[slot];
+                let bound = self.objective_bound(a2);
+                if settled(i, bound, &disp_max_m) {
+                    disp_max_m[i] = bound;
+                } else {
+                    open.push(slot);
                 }
             }
         }
-        let per_allocation = disp_max_m.chunks_exact(nw).zip(limit_hits.chunks_exact(nw));
-        out.extend(
-            sums.into_iter()
-                .zip(per_allocation)
-                .map(|(s, (disp, hits))| s.summary(disp.to_vec(), hits.to_vec())),
-        );
-    }
-
-    /// Scans the lanes `pack` (at most [`LANES`] of (allocation, slot), their periodic signals
-    /// in `signals`, [`SteadyPlan::objective_chunk`]'s layout): in place when they are one
-    /// whole lane group in order, else copied into `periodic` first (spare lanes zero).
-    fn scan_pack(
-        &self,
-        pack: &[(usize, usize)],
-        groups: usize,
-        signals: &[f64],
-        periodic: &mut Vec<f64>,
-        scratch: &mut WindowScratch,
-        limit: Option<f64>,
-    ) -> [Scan; LANES] {
-        let signal_len = self.samples * ROW;
-        let (p0, s0) = pack[0];
-        let whole = pack.len() == LANES
-            && s0 % LANES == 0
-            && pack
-                .iter()
-                .enumerate()
-                .all(|(l, &lane)| lane == (p0, s0 + l));
-        if whole {
-            let g = p0 * groups + s0 / LANES;
-            return self.scan_group(
-                &signals[g * signal_len..(g + 1) * signal_len],
-                scratch,
-                limit,
-            );
-        }
-        periodic.resize(signal_len, 0.0);
-        for l in 0..LANES {
-            let rows = periodic.chunks_exact_mut(ROW);
-            match pack.get(l) {
-                Some(&(p, slot)) => {
-                    let (g, lane) = (p * groups + slot / LANES, slot % LANES);
-                    let signal = &signals[g * signal_len..(g + 1) * signal_len];
-                    for (out, row) in rows.zip(signal.chunks_exact(ROW)) {
-                        out[l] = row[lane];
-                        out[LANES + l] = row[LANES + lane];
-                    }
+        for pack in open.chunks(LANES) {
+            for (row, out) in ws.periodic.chunks_exact_mut(ROW).enumerate() {
+                out.fill(0.0);
+                for (p, &slot) in pack.iter().enumerate() {
+                    let (g, l) = (slot / LANES, slot % LANES);
+                    let at = (g - 1) * m * ROW + row * ROW;
+                    out[p] = ws.rest[at + l];
+                    out[LANES + p] = ws.rest[at + LANES + l];
                 }
-                // A spare lane: zeros, a signal whose scan finds nothing.
-                None => rows.for_each(|out| (out[l], out[LANES + l]) = (0.0, 0.0)),
+            }
+            let scan = self.scan_group(&ws.periodic, &mut ws.scan, travel_limit_m);
+            for (&slot, sc) in pack.iter().zip(scan) {
+                let (g, l) = (slot / LANES, slot % LANES);
+                let i = self.objective_wheel[slot];
+                limit_hits[i] = sc.hits;
+                disp_max_m[i] = self
+                    .settle_lane(
+                        &ws.coef[g * group_len..(g + 1) * group_len],
+                        l,
+                        sc,
+                        &mut ws.scan,
+                    )
+                    .0;
             }
         }
-        self.scan_group(periodic, scratch, limit)
+        sums.summary(disp_max_m, limit_hits)
     }
 
     /// The exact signal at the window's start (`end` 0) or end (`end` 1).
@@ -1092,23 +953,16 @@ impl SteadyPlan {
 
     /// Every harmonic's solve by the Schur complement, [`LANES`] harmonics at a time (one
     /// per lane, every lane through the same operations), writing the wheel displacements
-    /// into the lane groups of `coef` (`inv` is scratch: each wheel's inverted diagonal) and
-    /// returning the RMS sums, added in harmonic order.
-    fn solve_fast(
-        &self,
-        alloc: &Allocation,
-        slot: &[usize],
-        inv: &mut Vec<[f64; 2 * LANES]>,
-        coef: &mut [f64],
-    ) -> Sums {
+    /// into the workspace's lane groups and returning the RMS sums, added in harmonic order.
+    fn solve_fast(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { self.solve_fast_avx2(alloc, slot, inv, coef) };
+                return unsafe { self.solve_fast_avx2(alloc, slot, ws) };
             }
         }
-        self.solve_fast_body(alloc, slot, inv, coef)
+        self.solve_fast_body(alloc, slot, ws)
     }
 
     /// [`SteadyPlan::solve_fast`] compiled for AVX2: one register holds the four lanes, and
@@ -1116,30 +970,18 @@ impl SteadyPlan {
     /// bits do not change.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn solve_fast_avx2(
-        &self,
-        alloc: &Allocation,
-        slot: &[usize],
-        inv: &mut Vec<[f64; 2 * LANES]>,
-        coef: &mut [f64],
-    ) -> Sums {
-        self.solve_fast_body(alloc, slot, inv, coef)
+    fn solve_fast_avx2(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
+        self.solve_fast_body(alloc, slot, ws)
     }
 
     #[inline(always)]
-    fn solve_fast_body(
-        &self,
-        alloc: &Allocation,
-        slot: &[usize],
-        inv: &mut Vec<[f64; 2 * LANES]>,
-        coef: &mut [f64],
-    ) -> Sums {
+    fn solve_fast_body(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
         const L: usize = LANES;
         let nw = self.wheels;
         let nh = self.harmonics();
         let f = &self.fixed;
         let mut sums = Sums::default();
-        inv.resize(nw, [0.0; 2 * L]);
+        ws.inv.resize(nw, [0.0; 2 * L]);
         for (kb, w) in f.omega_blocks.iter().enumerate() {
             let w2: [f64; L] = std::array::from_fn(|l| w[l] * w[l]);
             // The body block's six distinct entries (it is symmetric) and the forcing, as
@@ -1178,7 +1020,7 @@ impl SteadyPlan {
                         rhs[2 * r + 1][l] += fi[l] * b[r];
                     }
                 }
-                let iv = &mut inv[i];
+                let iv = &mut ws.inv[i];
                 iv[..L].copy_from_slice(&vr);
                 iv[L..].copy_from_slice(&vi);
             }
@@ -1188,7 +1030,7 @@ impl SteadyPlan {
             for i in 0..nw {
                 let fx = &f.blocks[kb * nw + i];
                 let b = &f.lever[i];
-                let v = &inv[i];
+                let v = &ws.inv[i];
                 let lane = |f: &dyn Fn(usize) -> f64| -> [f64; L] { std::array::from_fn(f) };
                 // z = u0 + u1 lz + u2 ly, then xt − z = (g + s z)/d − z = (g − (t − ω² m) z)/d,
                 // each lane through the complex operations of `num_complex` in its order.
@@ -1200,8 +1042,8 @@ impl SteadyPlan {
                 let di = lane(&|l| hr[l] * v[L + l] + hi[l] * v[l]);
                 let at = ((slot[i] / L) * nh + kb * L) * ROW + slot[i] % L;
                 for l in 0..count {
-                    coef[at + l * ROW] = dr[l];
-                    coef[at + l * ROW + L] = di[l];
+                    ws.coef[at + l * ROW] = dr[l];
+                    ws.coef[at + l * ROW + L] = di[l];
                 }
                 if i == 0 {
                     (z1, disp1) = ([zr, zi], [dr, di]);
