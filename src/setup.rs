@@ -295,12 +295,18 @@ impl Setup {
 }
 
 impl Setup {
-    /// `search.starts`: at most [`crate::pso::MAX_STARTS`] and `pso.particles` allocations,
+    /// The most `search.starts` this set-up's swarm takes: one per particle, at most
+    /// [`crate::pso::MAX_STARTS`].
+    pub fn most_starts(&self) -> usize {
+        crate::pso::MAX_STARTS.min(self.pso.particles)
+    }
+
+    /// `search.starts`: at most [`Setup::most_starts`] allocations,
     /// each with one ks and one cs per wheel of the vehicle, every value inside the design
     /// box (a start from another box or vehicle is refused, not moved).
     fn validate_starts(&self) -> Result<(), InputError> {
         let starts = &self.search.starts;
-        let most = crate::pso::MAX_STARTS.min(self.pso.particles);
+        let most = self.most_starts();
         if starts.len() > most {
             return Err(InputError::new(
                 "search.starts",

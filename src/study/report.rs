@@ -295,9 +295,9 @@ impl StudyReport {
     /// `length`, and, when this report is a study of that same set-up (its search length,
     /// starts and sized settling time aside), starting from this report's optima, so that
     /// every optimum of the longer study matches or betters this one's. The second value
-    /// says whether it continues, and why not: a set-up edited since the study, or a swarm
-    /// with fewer particles than the report has optima (each start takes a particle), gets
-    /// the longer search alone.
+    /// says whether it continues, and why not: a set-up edited since the study gets the
+    /// longer search with the starts it already holds, and a swarm with fewer particles than
+    /// the report has optima (each start takes a particle) the longer search without starts.
     pub fn continued_setup(&self, setup: &Setup, length: usize) -> (Setup, Continuation) {
         // The report records its set-up with the sized settling time (`run_conditions`).
         let plain = |s: &Setup| {
@@ -310,13 +310,13 @@ impl StudyReport {
         let mine = plain(setup);
         let mut next = setup.clone();
         next.search.length = length;
-        next.search.starts.clear();
         if mine.is_none() || mine != plain(&self.setup) {
             return (next, Continuation::Edited);
         }
         let starts = self.optimum_allocations();
-        let room = crate::pso::MAX_STARTS.min(setup.pso.particles);
+        let room = setup.most_starts();
         if starts.len() > room {
+            next.search.starts.clear();
             let optima = starts.len();
             return (next, Continuation::NoRoom { optima, room });
         }
@@ -347,10 +347,10 @@ impl StudyReport {
 pub enum Continuation {
     /// The longer study also starts from the report's optima.
     Continues,
-    /// The set-up is no longer the report's: the longer search alone.
+    /// The set-up is no longer the report's: its own longer search, its starts as they were.
     Edited,
     /// The report has `optima` distinct optima and the swarm takes at most `room` starts
-    /// (one per particle, at most [`crate::pso::MAX_STARTS`]): the longer search alone.
+    /// ([`Setup::most_starts`]): the longer search without starts.
     NoRoom { optima: usize, room: usize },
 }
 
