@@ -140,13 +140,18 @@ _as_root() {
   fi
 }
 
+# Debian packages, by apt, as root.
+_apt_install() {
+  _as_root apt-get update
+  _as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y "$@"
+}
+
 ensure_chromium() {
   if [[ -x "$CHROMIUM_BIN" && -x "$CHROMEDRIVER_BIN" ]]; then
     return 0
   fi
   info "installing chromium + chromium-driver via apt"
-  _as_root apt-get update
-  _as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver
+  _apt_install chromium chromium-driver
   [[ -x "$CHROMIUM_BIN" ]] || die "chromium not found at $CHROMIUM_BIN after install"
   [[ -x "$CHROMEDRIVER_BIN" ]] || die "chromedriver not found at $CHROMEDRIVER_BIN after install"
 }
@@ -155,8 +160,7 @@ ensure_chromium() {
 ensure_valgrind() {
   command -v valgrind >/dev/null && return 0
   info "installing valgrind via apt"
-  _as_root apt-get update
-  _as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y valgrind
+  _apt_install valgrind
   command -v valgrind >/dev/null || die "valgrind not found after install"
 }
 
