@@ -8,24 +8,12 @@ import { mkdtempSync, readFileSync, rmSync } from "node:fs";
 import os from "node:os";
 import path from "node:path";
 import { test } from "node:test";
-import { pathToFileURL } from "node:url";
+import { loadBundle, runStudyJobs } from "../../scripts/node-study.mjs";
 import { REPO_ROOT } from "./browser.mjs";
 
 test("the page's wasm bundle gives the native study's report, bit for bit", async () => {
-  const pkg = path.join(REPO_ROOT, "www", "pkg");
-  const core = await import(pathToFileURL(path.join(pkg, "trackride.js")).href);
-  await core.default({ module_or_path: readFileSync(path.join(pkg, "trackride_bg.wasm")) });
-  const setup = core.default_setup();
-  const study = new core.Study(setup);
-  const runner = new core.Runner();
-  runner.set_setup(setup);
-  let jobs = 0;
-  while (!study.is_finished()) {
-    const batch = study.next_jobs(40);
-    assert.ok(batch.length > 0, "the driver handed out no job before it finished");
-    for (const job of batch) study.complete(job.id, runner.run(job));
-    jobs += batch.length;
-  }
+  const core = await loadBundle(path.join(REPO_ROOT, "www", "pkg"));
+  const { study, jobs } = runStudyJobs(core, core.default_setup());
   const wasm = JSON.parse(study.report_json());
 
   // The CLI from the same sources (a no-op when scripts/test's native section built it).
