@@ -475,6 +475,11 @@ case! {
             assert_eq!(continuation, Continuation::Edited);
             assert!(longer.search.starts.is_empty() && longer.search.length == 2);
             assert!(continuation.note().is_none());
+            // An edited set-up keeps the starts the form holds.
+            edited.search.starts = vec![first.optimum_allocations()[0].clone()];
+            let (longer, continuation) = first.continued_setup(&edited, 2);
+            assert_eq!(continuation, Continuation::Edited);
+            assert_eq!(longer.search.starts, edited.search.starts);
             // A swarm with fewer particles than the optima cannot take them as starts: the
             // longer search alone, and a note that says so (the report's own set-up with a
             // smaller swarm would be an edit, so the report is made to claim one).
