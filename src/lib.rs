@@ -24,6 +24,7 @@ pub mod setup;
 pub mod share;
 pub mod study;
 pub mod timing;
+pub mod travel_polish;
 pub mod vehicle;
 
 pub use error::InputError;

@@ -313,7 +313,7 @@ impl Study {
 struct PageJob {
     id: u64,
     label: String,
-    /// The task's kind: `indexes`, `responses` or `duty_indexes`.
+    /// The task's kind: `indexes`, `responses`, `duty_indexes` or `linearise`.
     kind: String,
     allocation_count: usize,
     /// Conditions each allocation is rated in (a duty job's; 1 otherwise).
@@ -330,6 +330,8 @@ impl PageJob {
             Task::DutyIndexes { duty, allocations } => {
                 ("duty_indexes", allocations.len(), duty.conditions.len())
             }
+            // The polish step's solves, each cheaper than a rating: a budget on the safe side.
+            Task::Linearise { perturbed, .. } => ("linearise", 1 + perturbed.len(), 1),
         };
         Ok(PageJob {
             id: job.id,

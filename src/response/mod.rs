@@ -315,6 +315,15 @@ use crate::indexes::{Constraints, Indexes};
 use crate::model::{Mode, Model};
 use crate::vehicle::Allocation;
 
+/// [`Evaluator::linearise`]'s answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Linearisation {
+    pub indexes: Indexes,
+    pub peaks: Vec<steady::Peak>,
+    /// Per perturbed allocation, the travel at each peak's wheel and time (m, signed).
+    pub travel_m: Vec<Vec<f64>>,
+}
+
 /// A vehicle on a road at a speed, ready to rate allocations. Validation happens once, here;
 /// each call then only checks the allocation.
 #[derive(Debug, Clone)]
@@ -494,6 +503,34 @@ impl Evaluator {
                 Ok(self.indexes(&s, &loads))
             })
             .collect()
+    }
+
+    /// What the travel polish linearises PI2 and the front-wheel rule with: `alloc`'s indexes
+    /// as a search rates them ([`Evaluator::evaluate_objective_batch`], bit for bit), the
+    /// tallest travel peaks of every wheel ([`steady::SteadyPlan::travel_peaks`]), and for
+    /// each of the `perturbed` allocations the travel at those peaks' wheels and times.
+    pub fn linearise(
+        &self,
+        alloc: &Allocation,
+        perturbed: &[Allocation],
+    ) -> Result<Linearisation, InputError> {
+        let indexes = self
+            .evaluate_objective_batch(std::slice::from_ref(alloc))
+            .pop()
+            .ok_or_else(|| InputError::new("allocation", "no allocation to rate"))??;
+        let peaks = self.plan.travel_peaks(&self.vehicle, alloc);
+        let travel_m = perturbed
+            .iter()
+            .map(|a| {
+                self.steady_loads(a)?;
+                Ok(self.plan.travel_at(&self.vehicle, a, &peaks))
+            })
+            .collect::<Result<_, InputError>>()?;
+        Ok(Linearisation {
+            indexes,
+            peaks,
+            travel_m,
+        })
     }
 
     /// Time-domain run with histories decimated by `keep_every` (0 keeps none).

@@ -14,6 +14,7 @@ use crate::fft::{Synthesis, LANES};
 use crate::road::{Road, RoadSetup};
 use crate::vehicle::{Allocation, Side, Vehicle};
 use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// Samples per shortest road wavelength on the maxima grid (before rounding up to a power of
@@ -1617,5 +1618,107 @@ mod tests {
                 }
             }
         }
+    }
+}
+
+/// Peaks within this share of their wheel's tallest are handed to the travel polish: nearly
+/// equal peaks trade places under a small change of the allocation, so the polish must see
+/// every one of them to know where the maximum goes.
+pub const PEAK_SHARE: f64 = 0.97;
+
+/// Most peaks [`SteadyPlan::travel_peaks`] returns per wheel, and twice this many are
+/// settled on the exact signal: this bounds a call whatever the signal (a signal close to
+/// one tone over many periods has thousands of equal peaks).
+pub const PEAKS_PER_WHEEL: usize = 8;
+
+/// A local maximum of one wheel's |travel| over the window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Peak {
+    pub wheel: usize,
+    /// Where it is (s, in the window).
+    pub t_s: f64,
+    /// The dynamic travel there, with its sign (m).
+    pub travel_m: f64,
+}
+
+impl SteadyPlan {
+    /// The tallest local maxima of every wheel's |travel| over the window, each settled on
+    /// the exact signal (Newton steps on `dy/dt`, held to the window): per wheel the peaks
+    /// within [`PEAK_SHARE`] of its tallest, at most [`PEAKS_PER_WHEEL`], tallest first.
+    /// A wheel's maximum travel is the largest of these, so its change under a small step of
+    /// the allocation is the largest change among them, each of which is smooth: the travel
+    /// at a peak moves, to first order, as the travel at its fixed time does (the signal's
+    /// slope is zero there). `vehicle` and `alloc` must be validated.
+    pub fn travel_peaks(&self, vehicle: &Vehicle, alloc: &Allocation) -> Vec<Peak> {
+        let m = self.samples;
+        let mut spectra = vec![Complex64::default(); self.wheels * m];
+        self.solve(vehicle, alloc, |i, k, d| spectra[i * m + k] = d);
+        let h = self.window.period_s / m as f64;
+        let (t_start, t_end) = (
+            self.window.t0_s,
+            self.window.t0_s + self.window.duration_s(),
+        );
+        let mut out = Vec::new();
+        for wheel in 0..self.wheels {
+            let s = &mut spectra[wheel * m..(wheel + 1) * m];
+            let coef = s[..self.harmonics()].to_vec();
+            self.fft.run(s);
+            let (y, grid_max) = self.window_samples(s);
+            let len = y.len();
+            // Grid samples that are local maxima of |y| and tall enough that the peak beside
+            // them may be (a peak is at most about 31 % above its nearest sample: see
+            // `window_max`), tallest first, ties to the earlier sample.
+            let mut tall: Vec<(f64, usize)> = (0..len)
+                .filter(|&j| {
+                    let b = y[j].abs();
+                    b >= 0.66 * PEAK_SHARE * grid_max
+                        && (j == 0 || b >= y[j - 1].abs())
+                        && (j + 1 == len || b >= y[j + 1].abs())
+                })
+                .map(|j| (y[j].abs(), j))
+                .collect();
+            tall.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            tall.truncate(2 * PEAKS_PER_WHEEL);
+            let mut peaks: Vec<Peak> = tall
+                .into_iter()
+                .map(|(_, j)| {
+                    let mut t = (self.first + j) as f64 * h;
+                    for _ in 0..8 {
+                        let [_, d1, d2] = self.exact(&coef, t);
+                        if d2 == 0.0 || !d2.is_finite() {
+                            break;
+                        }
+                        t = (t + (-d1 / d2).clamp(-h, h)).clamp(t_start, t_end);
+                    }
+                    Peak {
+                        wheel,
+                        t_s: t,
+                        travel_m: self.exact(&coef, t)[0],
+                    }
+                })
+                .collect();
+            peaks.sort_by(|a, b| {
+                b.travel_m
+                    .abs()
+                    .total_cmp(&a.travel_m.abs())
+                    .then(a.t_s.total_cmp(&b.t_s))
+            });
+            let tallest = peaks.first().map_or(0.0, |p| p.travel_m.abs());
+            peaks.retain(|p| p.travel_m.abs() >= PEAK_SHARE * tallest);
+            peaks.truncate(PEAKS_PER_WHEEL);
+            out.extend(peaks);
+        }
+        out
+    }
+
+    /// The dynamic travel (m, signed) of each peak's wheel at the peak's time under
+    /// `alloc`: one solve of every harmonic and one exact sum per peak, no window scan.
+    pub fn travel_at(&self, vehicle: &Vehicle, alloc: &Allocation, at: &[Peak]) -> Vec<f64> {
+        let nh = self.harmonics();
+        let mut spectra = vec![Complex64::default(); self.wheels * nh];
+        self.solve(vehicle, alloc, |i, k, d| spectra[i * nh + k] = d);
+        at.iter()
+            .map(|p| self.exact(&spectra[p.wheel * nh..(p.wheel + 1) * nh], p.t_s)[0])
+            .collect()
     }
 }

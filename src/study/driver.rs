@@ -18,9 +18,11 @@ use crate::pso::{
     latin_hypercube, penalised, travel_penalty, Candidate, PatternSearch, PsoSettings,
     SearchMethod, Swarm,
 };
+use crate::response::steady::Peak;
 use crate::response::Evaluator;
 use crate::road::{GjbRoad, Spectrum};
 use crate::setup::Setup;
+use crate::travel_polish::{TravelPolish, TravelRule};
 use crate::vehicle::Allocation;
 use serde::{Deserialize, Serialize};
 
@@ -74,12 +76,41 @@ pub enum Phase {
     Cancelled,
 }
 
-/// One restart of a search: a swarm, then (robust search) a pattern-search polish from the
-/// swarm's best.
+/// The polish after a restart's swarm: the pattern search, or for PI2 the travel polish.
+#[derive(Debug, Clone)]
+enum Polish {
+    Pattern(Box<PatternSearch>),
+    Travel(Box<TravelPolish>),
+}
+
+impl Polish {
+    fn ask(&self) -> &[Vec<f64>] {
+        match self {
+            Polish::Pattern(p) => p.ask(),
+            Polish::Travel(p) => p.ask(),
+        }
+    }
+
+    fn history(&self) -> &[f64] {
+        match self {
+            Polish::Pattern(p) => p.history(),
+            Polish::Travel(p) => p.history(),
+        }
+    }
+
+    fn is_done(&self) -> bool {
+        match self {
+            Polish::Pattern(p) => p.is_done(),
+            Polish::Travel(p) => p.is_done(),
+        }
+    }
+}
+
+/// One restart of a search: a swarm, then (robust search) a polish from the swarm's best.
 #[derive(Debug, Clone)]
 struct Branch {
     swarm: Swarm,
-    polish: Option<PatternSearch>,
+    polish: Option<Polish>,
     /// Pattern-search evaluations this restart may spend (0: no polish).
     polish_cap: usize,
     done: bool,
@@ -94,6 +125,8 @@ struct Branch {
     polish_evaluations: usize,
     /// Designs of this restart kept for the fused searches' starts.
     rated: usize,
+    /// The travel polish's peaks and travels of the step in flight.
+    linearised: Option<(Vec<Peak>, Vec<Vec<f64>>)>,
 }
 
 impl Branch {
@@ -166,6 +199,11 @@ enum Target {
         run: usize,
         branch: usize,
         start: usize,
+    },
+    /// A travel polish step of a restart.
+    Linearise {
+        run: usize,
+        branch: usize,
     },
     Response {
         which: usize,
@@ -501,6 +539,7 @@ fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
         swarm_evaluations: 0,
         polish_evaluations: 0,
         rated: 0,
+        linearised: None,
     }
 }
 
@@ -862,6 +901,33 @@ impl StudyDriver {
                 }
                 let positions: Vec<Vec<f64>> = branch.ask().to_vec();
                 let n = positions.len();
+                if let Some(Polish::Travel(_)) = &branch.polish {
+                    let mut allocations = positions
+                        .iter()
+                        .map(|x| self.setup.design.allocation(&self.setup.vehicle, x));
+                    let Some(allocation) = allocations.next() else {
+                        continue;
+                    };
+                    let perturbed = allocations.collect();
+                    self.runs[r].branches[b].results = vec![None];
+                    let id = self.issue(Target::Linearise { run: r, branch: b });
+                    // A duty cycle polishes PI2 this way only with one condition (see `tell`).
+                    let conditions = match &self.setup.duty {
+                        Some(duty) => duty.conditions_of(&self.setup.conditions, 0),
+                        None => self.setup.conditions.clone(),
+                    };
+                    out.push(Job {
+                        id,
+                        label: self.run_name(r).as_str().to_string(),
+                        conditions,
+                        task: Task::Linearise {
+                            allocation,
+                            perturbed,
+                        },
+                    });
+                    self.runs[r].branches[b].outstanding = 1;
+                    continue;
+                }
                 self.runs[r].branches[b].results = vec![None; n];
                 let mut start = 0;
                 while start < n {
@@ -1032,14 +1098,7 @@ impl StudyDriver {
                 self.conditions = Some(indexes);
             }
             (Target::Particles { run, branch, start }, JobOutput::Indexes { indexes }) => {
-                let goal = self.runs[run]
-                    .goal
-                    .clone()
-                    .ok_or_else(|| InputError::new("job", "run has no goal"))?;
-                let br = self.runs[run]
-                    .branches
-                    .get_mut(branch)
-                    .ok_or_else(|| InputError::new("job", "no such restart"))?;
+                let (goal, br) = self.goal_and_branch(run, branch)?;
                 if start + indexes.len() > br.results.len() {
                     return Err(InputError::new("job", "more results than particles"));
                 }
@@ -1050,6 +1109,27 @@ impl StudyDriver {
                 if br.outstanding == 0 {
                     self.tell(run, branch)?;
                 }
+            }
+            (Target::Linearise { run, branch }, JobOutput::Linearise { linearisation }) => {
+                let l = *linearisation;
+                if self.setup.duty.is_some() {
+                    // The one condition's indexes are the mission's (see `tell`).
+                    let (_, br) = self.goal_and_branch(run, branch)?;
+                    let x = br.ask().first().cloned().unwrap_or_default();
+                    self.archive.positions.push(x);
+                    self.archive
+                        .per_condition
+                        .push(vec![(l.indexes.pi, l.indexes.violation)]);
+                }
+                let (goal, br) = self.goal_and_branch(run, branch)?;
+                br.results = vec![Some((
+                    goal.value(&l.indexes),
+                    l.indexes.violation,
+                    l.indexes,
+                ))];
+                br.linearised = Some((l.peaks, l.travel_m));
+                br.outstanding = 0;
+                self.tell(run, branch)?;
             }
             (Target::Response { which }, JobOutput::Responses { responses }) => {
                 self.responses[which] = Some(*responses);
@@ -1078,12 +1158,43 @@ impl StudyDriver {
         self.advance()
     }
 
+    /// Run `run`'s goal and its restart `branch`, for a job's output.
+    fn goal_and_branch(
+        &mut self,
+        run: usize,
+        branch: usize,
+    ) -> Result<(Goal, &mut Branch), InputError> {
+        let r = self
+            .runs
+            .get_mut(run)
+            .ok_or_else(|| InputError::new("job", "no such run"))?;
+        let goal = r
+            .goal
+            .clone()
+            .ok_or_else(|| InputError::new("job", "run has no goal"))?;
+        let br = r
+            .branches
+            .get_mut(branch)
+            .ok_or_else(|| InputError::new("job", "no such restart"))?;
+        Ok((goal, br))
+    }
+
     fn tell(&mut self, r: usize, b: usize) -> Result<(), InputError> {
         let (lo_step, min_step) = (
             self.setup.search.polish_initial_step,
             self.setup.search.polish_min_step,
         );
         let bounds = self.setup.design.bounds(&self.setup.vehicle);
+        // PI2 is polished over its travel peaks (src/travel_polish.rs), except on a duty
+        // cycle of several conditions, whose PI2 is the worst condition's or a mean: there
+        // the pattern search stays. One condition is the mission, bit for bit.
+        let travel_rule = (self.runs[r].goal == Some(Goal::Single { index: 1 })
+            && self
+                .setup
+                .duty
+                .as_ref()
+                .is_none_or(|d| d.conditions.len() == 1))
+        .then(|| TravelRule::new(&self.setup.vehicle, &self.setup.constraints));
         let run = &mut self.runs[r];
         // What the swarm and the polish rank by; `br.best` keeps the feasibility rules.
         let penalty = match run.goal {
@@ -1095,6 +1206,7 @@ impl StudyDriver {
         let results = std::mem::take(&mut br.results);
         let positions = br.ask().to_vec();
         let mut pairs = Vec::with_capacity(results.len());
+        let mut raw = Vec::with_capacity(results.len());
         // Each restart keeps at most its share of the cap, in its own order, so which designs
         // are kept does not depend on the order the restarts' jobs completed in.
         let keep = self.phase == Phase::Singles && rated_starts(&self.setup);
@@ -1102,6 +1214,7 @@ impl StudyDriver {
             let (value, violation, ix) =
                 res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
             pairs.push(penalised((value, violation), penalty));
+            raw.push((value, violation));
             if keep
                 && br.rated < share
                 && ix.violation == 0.0
@@ -1130,14 +1243,31 @@ impl StudyDriver {
                 br.best = Some((cand, ix));
             }
         }
-        run.evaluations += pairs.len();
         match &mut br.polish {
-            Some(p) => {
+            Some(Polish::Pattern(p)) => {
+                run.evaluations += pairs.len();
                 br.polish_evaluations += pairs.len();
                 p.tell(&pairs)?;
                 br.done = p.is_done();
             }
+            Some(Polish::Travel(p)) => {
+                let (peaks, travel) = br
+                    .linearised
+                    .take()
+                    .ok_or_else(|| InputError::new("job", "missing travel polish answer"))?;
+                let (&rating, &ranked) = raw
+                    .first()
+                    .zip(pairs.first())
+                    .ok_or_else(|| InputError::new("job", "missing travel polish rating"))?;
+                let before = p.evaluations();
+                p.tell(rating, ranked, &peaks, &travel)?;
+                let cost = p.evaluations() - before;
+                run.evaluations += cost;
+                br.polish_evaluations += cost;
+                br.done = p.is_done();
+            }
             None => {
+                run.evaluations += pairs.len();
                 br.swarm_evaluations += pairs.len();
                 br.swarm.tell(&pairs)?;
                 if br.swarm.is_done() {
@@ -1151,8 +1281,23 @@ impl StudyDriver {
                     };
                     if br.polish_cap > 0 {
                         if let Some(c) = start {
-                            let p =
-                                PatternSearch::new(bounds, c, lo_step, min_step, br.polish_cap)?;
+                            let p = match travel_rule {
+                                Some(rule) => Polish::Travel(Box::new(TravelPolish::new(
+                                    bounds,
+                                    rule,
+                                    c,
+                                    lo_step,
+                                    min_step,
+                                    br.polish_cap,
+                                )?)),
+                                None => Polish::Pattern(Box::new(PatternSearch::new(
+                                    bounds,
+                                    c,
+                                    lo_step,
+                                    min_step,
+                                    br.polish_cap,
+                                )?)),
+                            };
                             br.done = p.is_done();
                             br.polish = Some(p);
                         }

@@ -3,7 +3,7 @@
 use crate::duty::{DutyCycle, DutyEvaluator, DutyIndexes};
 use crate::error::InputError;
 use crate::indexes::Indexes;
-use crate::response::{Conditions, Evaluator};
+use crate::response::{Conditions, Evaluator, Linearisation};
 use crate::setup::Setup;
 use crate::vehicle::Allocation;
 use serde::{Deserialize, Serialize};
@@ -39,6 +39,13 @@ pub enum Task {
         duty: DutyCycle,
         allocations: Vec<Allocation>,
     },
+    /// One step of the travel polish: rate `allocation` as a search does, find its travel
+    /// peaks, and take the travel at them under each of the `perturbed` allocations
+    /// ([`Evaluator::linearise`]).
+    Linearise {
+        allocation: Allocation,
+        perturbed: Vec<Allocation>,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -47,6 +54,7 @@ pub enum JobOutput {
     Indexes { indexes: Vec<Indexes> },
     Responses { responses: Box<Responses> },
     DutyIndexes { indexes: Vec<DutyIndexes> },
+    Linearise { linearisation: Box<Linearisation> },
 }
 
 /// The histories the paper plots (Figures 1, 5b and 14), for one allocation.
@@ -142,6 +150,12 @@ impl JobRunner {
                 .collect::<Result<_, _>>()?,
             }),
             Task::DutyIndexes { .. } => Err(InputError::new("job", "duty job on the wrong path")),
+            Task::Linearise {
+                allocation,
+                perturbed,
+            } => Ok(JobOutput::Linearise {
+                linearisation: Box::new(ev.linearise(allocation, perturbed)?),
+            }),
             Task::Responses {
                 allocation,
                 keep_every,

@@ -1,0 +1,379 @@
+//! The polish of a PI2 search: wheel 1's largest travel minimised by sequential linear
+//! programming over the travel peaks (trackride; docs/MODEL.md §7).
+//!
+//! Why not the pattern search the other indexes get: PI2 is the largest of many nearly
+//! equal peaks of wheel 1's travel, and under the front-wheel rule every other wheel's
+//! largest peak must stay below it. At the optimum several peaks of several wheels are equal
+//! at once, so the function has a kink along every direction a pattern search polls, and
+//! the search stops at a kink that is not the optimum (measured: 0.5–1.6 % above it in free
+//! mode). Each peak alone is smooth in the allocation, though (its slope in time is zero, so
+//! to first order it moves as the travel at its fixed time does). So each step here rates
+//! the travel at every tall peak at the centre and one step along each variable, and solves
+//! the linear program of the minimax: minimise `z` over a step `d` inside a trust region and
+//! the box, with `z` above every peak of wheel 1 and each other wheel's peaks below its
+//! side's front wheel's tallest (and under the travel limit, if any) up to a slack that costs
+//! [`TRAVEL_PENALTY`] per metre, the exact penalty of the minimax. The step is taken when the
+//! rated point ranks better than the centre; the trust region grows when the linear model
+//! predicted the gain well and shrinks when it did not.
+//!
+//! The linear programs are solved by `microlp`, a simplex in plain `f64` arithmetic, so the
+//! bits are the same natively and in wasm.
+
+use crate::error::InputError;
+use crate::indexes::Constraints;
+use crate::pso::{better, Bounds, Candidate, TRAVEL_PENALTY};
+use crate::response::steady::Peak;
+use crate::vehicle::{Side, Vehicle};
+use microlp::{ComparisonOp, OptimizationDirection, Problem};
+
+/// Forward-difference step of each variable, as a share of its range.
+const DIFFERENCE_STEP: f64 = 1e-6;
+
+/// The linear model keeps every other wheel's peaks this share below its front wheel's
+/// tallest (and below the travel limit): the peaks curve, and a step that only just meets
+/// the rule in the model breaks it by a hair in the rated design, which then loses to the
+/// centre under the feasibility rules (measured on 6 PI2 optima: with no margin the best
+/// feasible design was up to 1.3 % higher).
+const RULE_MARGIN: f64 = 1e-4;
+
+/// The trust region grows up to this many times the first step.
+const MOST_GROWTH: f64 = 4.0;
+
+/// Which travels the polish minimises and bounds, from the vehicle and the constraints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TravelRule {
+    /// Per wheel, the front wheel whose largest travel bounds it under the front-wheel rule
+    /// (none for the front wheels, or without the rule).
+    pub bounded_by: Vec<Option<usize>>,
+    /// The bump-stop clearance of every wheel (m), if any.
+    pub travel_limit_m: Option<f64>,
+}
+
+impl TravelRule {
+    pub fn new(vehicle: &Vehicle, constraints: &Constraints) -> TravelRule {
+        let fronts = [Side::Left, Side::Right].map(|s| vehicle.front_wheel(s));
+        let bounded_by = vehicle
+            .wheels
+            .iter()
+            .enumerate()
+            .map(|(i, w)| {
+                let front = fronts[usize::from(w.side() == Side::Right)];
+                (constraints.front_wheel_rule && i != front).then_some(front)
+            })
+            .collect();
+        TravelRule {
+            bounded_by,
+            travel_limit_m: constraints.travel_limit_m,
+        }
+    }
+}
+
+/// One peak as the linear model sees it: its height |travel| (m) and the height's gradient
+/// per unit step of each variable measured in its range.
+#[derive(Debug, Clone)]
+struct Piece {
+    wheel: usize,
+    height_m: f64,
+    gradient: Vec<f64>,
+}
+
+#[derive(Debug, Clone)]
+struct Centre {
+    position: Vec<f64>,
+    /// The rating as the search ranks it.
+    ranked: (f64, f64),
+    /// `value + TRAVEL_PENALTY · violation`, what the linear model predicts.
+    merit: f64,
+    pieces: Vec<Piece>,
+}
+
+/// The polish, ask/tell like [`crate::pso::PatternSearch`]: `ask` gives the point to rate
+/// and one point a small step along each variable; `tell` takes the point's rating and
+/// [`crate::response::Evaluator::linearise`]'s peaks and travels.
+#[derive(Debug, Clone)]
+pub struct TravelPolish {
+    bounds: Bounds,
+    rule: TravelRule,
+    radius: f64,
+    min_radius: f64,
+    max_radius: f64,
+    cap: usize,
+    spent: usize,
+    centre: Option<Centre>,
+    /// The point to rate, then the point one difference step along each variable.
+    asked: Vec<Vec<f64>>,
+    /// What the linear model predicted the asked point's merit to fall by.
+    predicted_gain: f64,
+    done: bool,
+    history: Vec<f64>,
+}
+
+impl TravelPolish {
+    /// Starts at `start` (whose rating is taken again with its peaks) with a trust region of
+    /// `initial_step` of each range, ending when it falls below `min_step` or when another
+    /// step would take the evaluations past `cap` (each step rates `1 + variables` points).
+    pub fn new(
+        bounds: Bounds,
+        rule: TravelRule,
+        start: Candidate,
+        initial_step: f64,
+        min_step: f64,
+        cap: usize,
+    ) -> Result<TravelPolish, InputError> {
+        let n = bounds.dimension();
+        if start.position.len() != n {
+            return Err(InputError::new(
+                "polish",
+                format!("start has {} variables, bounds {n}", start.position.len()),
+            ));
+        }
+        let mut p = TravelPolish {
+            radius: initial_step,
+            min_radius: min_step,
+            max_radius: MOST_GROWTH * initial_step,
+            cap,
+            spent: 0,
+            centre: None,
+            asked: Vec::new(),
+            predicted_gain: 0.0,
+            done: false,
+            history: Vec::new(),
+            bounds,
+            rule,
+        };
+        p.ask_at(start.position);
+        Ok(p)
+    }
+
+    fn step_cost(&self) -> usize {
+        1 + self.bounds.dimension()
+    }
+
+    /// Asks for `x` and its difference points, or ends the polish if the cap forbids.
+    fn ask_at(&mut self, x: Vec<f64>) {
+        if self.spent + self.step_cost() > self.cap {
+            self.done = true;
+            self.asked.clear();
+            return;
+        }
+        let mut asked = vec![x.clone()];
+        for j in 0..x.len() {
+            let mut xj = x.clone();
+            xj[j] += self.difference_step(&x, j);
+            asked.push(xj);
+        }
+        self.asked = asked;
+    }
+
+    fn difference_step(&self, x: &[f64], j: usize) -> f64 {
+        let h = DIFFERENCE_STEP * (self.bounds.hi[j] - self.bounds.lo[j]);
+        if x[j] + h > self.bounds.hi[j] {
+            -h
+        } else {
+            h
+        }
+    }
+
+    /// The point to rate, then one point per variable: empty once done.
+    pub fn ask(&self) -> &[Vec<f64>] {
+        &self.asked
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// Points rated so far.
+    pub fn evaluations(&self) -> usize {
+        self.spent
+    }
+
+    /// The centre's ranked value after each step.
+    pub fn history(&self) -> &[f64] {
+        &self.history
+    }
+
+    /// Takes the asked point's rating (`raw` as rated, `ranked` as the search ranks it), its
+    /// peaks, and the travel at those peaks for each difference point, in `ask` order.
+    pub fn tell(
+        &mut self,
+        raw: (f64, f64),
+        ranked: (f64, f64),
+        peaks: &[Peak],
+        travel_m: &[Vec<f64>],
+    ) -> Result<(), InputError> {
+        if self.done {
+            return Ok(());
+        }
+        let n = self.bounds.dimension();
+        if travel_m.len() != n || travel_m.iter().any(|t| t.len() != peaks.len()) {
+            return Err(InputError::new(
+                "job",
+                "the travel polish's answer does not match what it asked",
+            ));
+        }
+        self.spent += self.step_cost();
+        let x = self.asked[0].clone();
+        let pieces = peaks
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.wheel < self.rule.bounded_by.len())
+            .map(|(k, p)| {
+                let sign = if p.travel_m < 0.0 { -1.0 } else { 1.0 };
+                let gradient = (0..n)
+                    .map(|j| {
+                        let h = self.difference_step(&x, j);
+                        let range = self.bounds.hi[j] - self.bounds.lo[j];
+                        sign * (travel_m[j][k] - p.travel_m) / h * range
+                    })
+                    .collect();
+                Piece {
+                    wheel: p.wheel,
+                    height_m: p.travel_m.abs(),
+                    gradient,
+                }
+            })
+            .collect();
+        let rated = Centre {
+            position: x,
+            ranked,
+            merit: raw.0 + TRAVEL_PENALTY * raw.1.max(0.0),
+            pieces,
+        };
+        let finite = rated.merit.is_finite() && rated.pieces.iter().all(|p| p.is_finite());
+        match &self.centre {
+            None if finite => self.centre = Some(rated),
+            None => {
+                self.done = true;
+                return Ok(());
+            }
+            Some(c) => {
+                let gain = c.merit - rated.merit;
+                let taken = finite && better(rated.ranked, c.ranked);
+                if taken && gain >= 0.75 * self.predicted_gain {
+                    self.radius = (2.0 * self.radius).min(self.max_radius);
+                } else if !taken || gain < 0.25 * self.predicted_gain {
+                    self.radius *= 0.5;
+                }
+                if taken {
+                    self.centre = Some(rated);
+                }
+            }
+        }
+        let Some(centre) = self.centre.clone() else {
+            self.done = true;
+            return Ok(());
+        };
+        self.history.push(centre.ranked.0);
+        // A step the model sees no gain in ends at this radius; the next, smaller one may
+        // still find one, until the radius is spent.
+        while self.radius >= self.min_radius {
+            let Some((step, gain)) = self.model_step(&centre) else {
+                break;
+            };
+            let trial: Vec<f64> = (0..n)
+                .map(|j| {
+                    let range = self.bounds.hi[j] - self.bounds.lo[j];
+                    (centre.position[j] + step[j] * range)
+                        .clamp(self.bounds.lo[j], self.bounds.hi[j])
+                })
+                .collect();
+            if gain > 1e-12 * centre.merit.abs() && trial != centre.position {
+                self.predicted_gain = gain;
+                self.ask_at(trial);
+                return Ok(());
+            }
+            self.radius *= 0.5;
+        }
+        self.done = true;
+        self.asked.clear();
+        Ok(())
+    }
+
+    /// The linear program at `centre` within the present radius: the step (in units of each
+    /// range) and the merit the model predicts it to gain; `None` if it has no solution.
+    fn model_step(&self, centre: &Centre) -> Option<(Vec<f64>, f64)> {
+        let n = self.bounds.dimension();
+        let pieces = &centre.pieces;
+        let wheels = self.rule.bounded_by.len();
+        let tallest = |w: usize| {
+            pieces
+                .iter()
+                .filter(|p| p.wheel == w)
+                .max_by(|a, b| a.height_m.total_cmp(&b.height_m))
+        };
+        let objective = tallest(0)?;
+        let mut lp = Problem::new(OptimizationDirection::Minimize);
+        let step: Vec<_> = (0..n)
+            .map(|j| {
+                let range = self.bounds.hi[j] - self.bounds.lo[j];
+                let x = centre.position[j];
+                let lo = ((self.bounds.lo[j] - x) / range).max(-self.radius);
+                let hi = ((self.bounds.hi[j] - x) / range).min(self.radius);
+                lp.add_var(0.0, (lo.min(0.0), hi.max(0.0)))
+            })
+            .collect();
+        let z = lp.add_var(1.0, (0.0, f64::INFINITY));
+        let row = |g: &[f64], scale: f64| -> Vec<(microlp::Variable, f64)> {
+            step.iter()
+                .zip(g)
+                .map(|(&v, &gj)| (v, scale * gj))
+                .collect()
+        };
+        // The model's merit at the centre, term by term as the program counts it.
+        let mut at_centre = objective.height_m;
+        for p in pieces.iter().filter(|p| p.wheel == 0) {
+            let mut e = row(&p.gradient, 1.0);
+            e.push((z, -1.0));
+            lp.add_constraint(e, ComparisonOp::Le, -p.height_m);
+            at_centre = at_centre.max(p.height_m);
+        }
+        for w in 0..wheels {
+            let front = self.rule.bounded_by[w].and_then(tallest);
+            let own: Vec<&Piece> = pieces.iter().filter(|p| p.wheel == w).collect();
+            if own.is_empty() {
+                continue;
+            }
+            if let Some(f) = front {
+                let s = lp.add_var(TRAVEL_PENALTY, (0.0, f64::INFINITY));
+                let bound = (1.0 - RULE_MARGIN) * f.height_m;
+                let mut excess = 0.0f64;
+                for p in &own {
+                    let g: Vec<f64> = p
+                        .gradient
+                        .iter()
+                        .zip(&f.gradient)
+                        .map(|(a, b)| a - b)
+                        .collect();
+                    let mut e = row(&g, 1.0);
+                    e.push((s, -1.0));
+                    lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
+                    excess = excess.max(p.height_m - bound);
+                }
+                at_centre += TRAVEL_PENALTY * excess.max(0.0);
+            }
+            if let Some(limit) = self.rule.travel_limit_m {
+                let s = lp.add_var(TRAVEL_PENALTY, (0.0, f64::INFINITY));
+                let bound = (1.0 - RULE_MARGIN) * limit;
+                let mut excess = 0.0f64;
+                for p in &own {
+                    let mut e = row(&p.gradient, 1.0);
+                    e.push((s, -1.0));
+                    lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
+                    excess = excess.max(p.height_m - bound);
+                }
+                at_centre += TRAVEL_PENALTY * excess.max(0.0);
+            }
+        }
+        let solution = lp.solve().ok()?;
+        let d: Vec<f64> = step.iter().map(|&v| solution[v]).collect();
+        let gain = at_centre - solution.objective();
+        (gain.is_finite() && d.iter().all(|x| x.is_finite())).then_some((d, gain))
+    }
+}
+
+impl Piece {
+    fn is_finite(&self) -> bool {
+        self.height_m.is_finite() && self.gradient.iter().all(|g| g.is_finite())
+    }
+}

@@ -1,0 +1,180 @@
+//! The travel polish against minimax problems whose optimum is known in closed form: peaks
+//! given as smooth functions of a 2-variable position, rated as the study's jobs rate them.
+
+use trackride::pso::{Bounds, Candidate};
+use trackride::response::steady::Peak;
+use trackride::travel_polish::{TravelPolish, TravelRule};
+
+/// A peak of `wheel` whose height at `x` is `height(x)`.
+struct Piece {
+    wheel: usize,
+    height: fn(&[f64]) -> f64,
+}
+
+/// Runs the polish to its end from `start`: each ask is answered with every piece's height
+/// as the peak's travel (the time is the piece's number, which the polish only hands back),
+/// and the rating (wheel 0's tallest, the sum of the rule's excesses) ranked by the
+/// feasibility rules, as a symmetric-mode PI2 search ranks it.
+fn polish(
+    rule: TravelRule,
+    pieces: &[Piece],
+    start: Vec<f64>,
+    cap: usize,
+) -> (Vec<f64>, f64, f64, usize) {
+    let bounds = Bounds::new(vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
+    let rate = |x: &[f64]| {
+        let tallest = |w: usize| {
+            pieces
+                .iter()
+                .filter(|p| p.wheel == w)
+                .map(|p| (p.height)(x))
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let mut violation = 0.0;
+        for (w, front) in rule.bounded_by.iter().enumerate() {
+            if let Some(f) = front {
+                violation += (tallest(w) - tallest(*f)).max(0.0);
+            }
+        }
+        (tallest(0), violation)
+    };
+    let first = rate(&start);
+    let mut p = TravelPolish::new(
+        bounds,
+        rule.clone(),
+        Candidate {
+            position: start.clone(),
+            value: first.0,
+            violation: first.1,
+        },
+        0.05,
+        1e-9,
+        cap,
+    )
+    .unwrap();
+    let mut best = (start, first.0, first.1);
+    while !p.is_done() {
+        let asked = p.ask().to_vec();
+        let peaks: Vec<Peak> = pieces
+            .iter()
+            .enumerate()
+            .map(|(k, piece)| Peak {
+                wheel: piece.wheel,
+                t_s: k as f64,
+                travel_m: (piece.height)(&asked[0]),
+            })
+            .collect();
+        let travel: Vec<Vec<f64>> = asked[1..]
+            .iter()
+            .map(|x| pieces.iter().map(|piece| (piece.height)(x)).collect())
+            .collect();
+        let rating = rate(&asked[0]);
+        if trackride::pso::better(rating, (best.1, best.2)) {
+            best = (asked[0].clone(), rating.0, rating.1);
+        }
+        p.tell(rating, rating, &peaks, &travel).unwrap();
+    }
+    (best.0, best.1, best.2, p.evaluations())
+}
+
+/// Three peaks of wheel 1, `1 + |x − a_k|²` for the corners `a_k` (0.2, 0.2), (0.8, 0.3),
+/// (0.4, 0.9) of an acute triangle.
+const TRIANGLE: [Piece; 3] = [
+    Piece {
+        wheel: 0,
+        height: |x| 1.0 + (x[0] - 0.2).powi(2) + (x[1] - 0.2).powi(2),
+    },
+    Piece {
+        wheel: 0,
+        height: |x| 1.0 + (x[0] - 0.8).powi(2) + (x[1] - 0.3).powi(2),
+    },
+    Piece {
+        wheel: 0,
+        height: |x| 1.0 + (x[0] - 0.4).powi(2) + (x[1] - 0.9).powi(2),
+    },
+];
+
+/// [`TRIANGLE`]'s minimax is at the triangle's circumcentre, where all three are equal, a
+/// kink in every direction (no axis move from there lowers the largest).
+#[test]
+fn the_minimax_of_three_peaks_is_the_circumcentre() {
+    let pieces = &TRIANGLE;
+    // |c − a|² = |c − b|² and |c − a|² = |c − d|² are linear in c: solve the 2×2 system.
+    let (a, b, d) = ([0.2, 0.2], [0.8, 0.3], [0.4, 0.9]);
+    let row = |p: [f64; 2]| {
+        (
+            2.0 * (p[0] - a[0]),
+            2.0 * (p[1] - a[1]),
+            p[0] * p[0] + p[1] * p[1] - a[0] * a[0] - a[1] * a[1],
+        )
+    };
+    let (r1, r2) = (row(b), row(d));
+    let det = r1.0 * r2.1 - r1.1 * r2.0;
+    let c = [
+        (r1.2 * r2.1 - r1.1 * r2.2) / det,
+        (r1.0 * r2.2 - r1.2 * r2.0) / det,
+    ];
+    let optimum = 1.0 + (c[0] - a[0]).powi(2) + (c[1] - a[1]).powi(2);
+    let rule = TravelRule {
+        bounded_by: vec![None],
+        travel_limit_m: None,
+    };
+    let (x, value, _, evaluations) = polish(rule, pieces, vec![0.9, 0.9], 3_000);
+    assert!(
+        (value - optimum).abs() < 1e-9,
+        "{value} vs the circumcentre's {optimum}"
+    );
+    assert!(
+        (x[0] - c[0]).abs() < 1e-6 && (x[1] - c[1]).abs() < 1e-6,
+        "{x:?} vs {c:?}"
+    );
+    assert!(evaluations <= 3_000);
+}
+
+/// Wheel 1's peak `1 + (x − 0.8)² + (y − 0.5)²` under the front-wheel rule against wheel 2's
+/// `1 + (x − 0.2)²`: the free minimum (0.8, 0.5) breaks the rule, and the optimum is where
+/// the two are equal, x = 0.5, with y = 0.5: 1.09.
+#[test]
+fn the_front_wheel_rule_holds_the_polish_on_its_boundary() {
+    let pieces = [
+        Piece {
+            wheel: 0,
+            height: |x| 1.0 + (x[0] - 0.8).powi(2) + (x[1] - 0.5).powi(2),
+        },
+        Piece {
+            wheel: 1,
+            height: |x| 1.0 + (x[0] - 0.2).powi(2),
+        },
+    ];
+    let rule = TravelRule {
+        bounded_by: vec![None, Some(0)],
+        travel_limit_m: None,
+    };
+    for start in [vec![0.1, 0.1], vec![0.95, 0.9], vec![0.5, 0.99]] {
+        let (x, value, violation, _) = polish(rule.clone(), &pieces, start.clone(), 3_000);
+        assert_eq!(violation, 0.0, "from {start:?}: {x:?}");
+        // The rule is kept with the polish's margin of 1e-4 of the front wheel's travel,
+        // which holds x about 1e-4 / 0.6 short of 0.5 and so U about 6e-5 above 1.09.
+        assert!(
+            (1.09 - 1e-12..1.09 + 2e-4).contains(&value),
+            "from {start:?}: {value} at {x:?}"
+        );
+    }
+}
+
+/// The cap is a hard limit: a step is only asked for when its 1 + variables ratings fit.
+#[test]
+fn the_polish_never_rates_more_than_its_cap() {
+    let pieces = &TRIANGLE[..2];
+    let rule = TravelRule {
+        bounded_by: vec![None],
+        travel_limit_m: None,
+    };
+    for cap in [0, 2, 3, 4, 10, 31] {
+        let (_, _, _, evaluations) = polish(rule.clone(), pieces, vec![0.9, 0.9], cap);
+        assert!(
+            evaluations <= cap && evaluations % 3 == 0,
+            "cap {cap}: {evaluations}"
+        );
+    }
+}
