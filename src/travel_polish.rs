@@ -1,5 +1,6 @@
-//! The polish of a PI2 search: wheel 1's largest travel minimised by sequential linear
-//! programming over the travel peaks (trackride; docs/MODEL.md §7).
+//! The polish of a PI2 search and of a fused search: wheel 1's largest travel (or U, which
+//! rises with it) minimised by sequential linear programming over the travel peaks
+//! (trackride; docs/MODEL.md §7).
 //!
 //! Why not the pattern search the other indexes get: PI2 is the largest of many nearly
 //! equal peaks of wheel 1's travel, and under the front-wheel rule every other wheel's
@@ -12,16 +13,18 @@
 //! the linear program of the minimax: minimise `z` over a step `d` inside a trust region and
 //! the box, with `z` above every peak of wheel 1 and each other wheel's peaks below its
 //! side's front wheel's tallest (and under the travel limit, if any) up to a slack that costs
-//! [`TRAVEL_PENALTY`] per metre, the exact penalty of the minimax. The step is taken when the
+//! `pso::TRAVEL_PENALTY` per metre, the exact penalty of the minimax. The step is taken when the
 //! rated point ranks better than the centre; the trust region grows when the linear model
-//! predicted the gain well and shrinks when it did not.
+//! predicted the gain well and shrinks when it did not. A fused objective is modelled as
+//! `c·d + a·z`, with `c` its gradient with wheel 1's travel held ([`HeldTravel`]) and `a` its
+//! slope per metre of that travel.
 //!
 //! The linear programs are solved by `microlp`, a simplex in plain `f64` arithmetic, so the
 //! bits are the same natively and in wasm.
 
 use crate::error::InputError;
 use crate::indexes::Constraints;
-use crate::pso::{better, Bounds, Candidate, TRAVEL_PENALTY};
+use crate::pso::{better, Bounds, Candidate};
 use crate::response::steady::Peak;
 use crate::vehicle::{Side, Vehicle};
 use microlp::{ComparisonOp, OptimizationDirection, Problem};
@@ -82,9 +85,23 @@ struct Centre {
     position: Vec<f64>,
     /// The rating as the search ranks it.
     ranked: (f64, f64),
-    /// `value + TRAVEL_PENALTY · violation`, what the linear model predicts.
+    /// `value + penalty · violation`, what the linear model predicts.
     merit: f64,
     pieces: Vec<Piece>,
+    /// The objective's gradient per unit step of each variable (in its range) with wheel 1's
+    /// largest travel held; zero for PI2 itself.
+    held_gradient: Vec<f64>,
+    /// The objective's change per metre of wheel 1's largest travel; 1 for PI2 itself.
+    per_travel: f64,
+}
+
+/// How a fused objective depends on the allocation besides wheel 1's largest travel, at the
+/// rated point: its value at each difference point with that travel held at the rated
+/// point's, and its change per metre of that travel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldTravel {
+    pub values: Vec<f64>,
+    pub per_travel: f64,
 }
 
 /// The polish, ask/tell like [`crate::pso::PatternSearch`]: `ask` gives the point to rate
@@ -94,6 +111,8 @@ struct Centre {
 pub struct TravelPolish {
     bounds: Bounds,
     rule: TravelRule,
+    /// Weight of the constraints' excess (per metre) in the model and in its merit.
+    penalty: f64,
     radius: f64,
     min_radius: f64,
     max_radius: f64,
@@ -112,9 +131,12 @@ impl TravelPolish {
     /// Starts at `start` (whose rating is taken again with its peaks) with a trust region of
     /// `initial_step` of each range, ending when it falls below `min_step` or when another
     /// step would take the evaluations past `cap` (each step rates `1 + variables` points).
+    /// `penalty` weighs the constraints' excess (per metre) against the objective: at least
+    /// the objective's change per metre of wheel 1's travel (`pso::TRAVEL_PENALTY` for PI2).
     pub fn new(
         bounds: Bounds,
         rule: TravelRule,
+        penalty: f64,
         start: Candidate,
         initial_step: f64,
         min_step: f64,
@@ -140,6 +162,7 @@ impl TravelPolish {
             history: Vec::new(),
             bounds,
             rule,
+            penalty,
         };
         p.ask_at(start.position);
         Ok(p)
@@ -194,19 +217,24 @@ impl TravelPolish {
     }
 
     /// Takes the asked point's rating (`raw` as rated, `ranked` as the search ranks it), its
-    /// peaks, and the travel at those peaks for each difference point, in `ask` order.
+    /// peaks, and the travel at those peaks for each difference point, in `ask` order; for a
+    /// fused objective also `held` (PI2 itself: `None`).
     pub fn tell(
         &mut self,
         raw: (f64, f64),
         ranked: (f64, f64),
         peaks: &[Peak],
         travel_m: &[Vec<f64>],
+        held: Option<&HeldTravel>,
     ) -> Result<(), InputError> {
         if self.done {
             return Ok(());
         }
         let n = self.bounds.dimension();
-        if travel_m.len() != n || travel_m.iter().any(|t| t.len() != peaks.len()) {
+        if travel_m.len() != n
+            || travel_m.iter().any(|t| t.len() != peaks.len())
+            || held.is_some_and(|h| h.values.len() != n)
+        {
             return Err(InputError::new(
                 "job",
                 "the travel polish's answer does not match what it asked",
@@ -234,13 +262,26 @@ impl TravelPolish {
                 }
             })
             .collect();
+        let held_gradient: Vec<f64> = (0..n)
+            .map(|j| {
+                held.map_or(0.0, |h| {
+                    let range = self.bounds.hi[j] - self.bounds.lo[j];
+                    (h.values[j] - raw.0) / self.difference_step(&x, j) * range
+                })
+            })
+            .collect();
         let rated = Centre {
             position: x,
             ranked,
-            merit: raw.0 + TRAVEL_PENALTY * raw.1.max(0.0),
+            merit: raw.0 + self.penalty * raw.1.max(0.0),
             pieces,
+            per_travel: held.map_or(1.0, |h| h.per_travel),
+            held_gradient,
         };
-        let finite = rated.merit.is_finite() && rated.pieces.iter().all(|p| p.is_finite());
+        let finite = rated.merit.is_finite()
+            && rated.pieces.iter().all(|p| p.is_finite())
+            && rated.per_travel.is_finite()
+            && rated.held_gradient.iter().all(|g| g.is_finite());
         match &self.centre {
             None if finite => self.centre = Some(rated),
             None => {
@@ -313,20 +354,33 @@ impl TravelPolish {
                 lp.add_var(0.0, (lo.min(0.0), hi.max(0.0)))
             })
             .collect();
-        let z = lp.add_var(1.0, (0.0, f64::INFINITY));
+        // PI2's model is a travel, never below 0; a fused objective's may be.
+        let plain = centre.held_gradient.iter().all(|&c| c == 0.0);
+        let z = lp.add_var(
+            1.0,
+            (if plain { 0.0 } else { f64::NEG_INFINITY }, f64::INFINITY),
+        );
         let row = |g: &[f64], scale: f64| -> Vec<(microlp::Variable, f64)> {
             step.iter()
                 .zip(g)
                 .map(|(&v, &gj)| (v, scale * gj))
                 .collect()
         };
-        // The model's merit at the centre, term by term as the program counts it.
-        let mut at_centre = objective.height_m;
+        // The model's merit at the centre, term by term as the program counts it: the
+        // objective as `a · (wheel 1's tallest peak) + c · d` (a = 1, c = 0 for PI2).
+        let a = centre.per_travel;
+        let mut at_centre = a * objective.height_m;
         for p in pieces.iter().filter(|p| p.wheel == 0) {
-            let mut e = row(&p.gradient, 1.0);
+            let g: Vec<f64> = p
+                .gradient
+                .iter()
+                .zip(&centre.held_gradient)
+                .map(|(gp, c)| a * gp + c)
+                .collect();
+            let mut e = row(&g, 1.0);
             e.push((z, -1.0));
-            lp.add_constraint(e, ComparisonOp::Le, -p.height_m);
-            at_centre = at_centre.max(p.height_m);
+            lp.add_constraint(e, ComparisonOp::Le, -a * p.height_m);
+            at_centre = at_centre.max(a * p.height_m);
         }
         for w in 0..wheels {
             let front = self.rule.bounded_by[w].and_then(tallest);
@@ -335,7 +389,7 @@ impl TravelPolish {
                 continue;
             }
             if let Some(f) = front {
-                let s = lp.add_var(TRAVEL_PENALTY, (0.0, f64::INFINITY));
+                let s = lp.add_var(self.penalty, (0.0, f64::INFINITY));
                 let bound = (1.0 - RULE_MARGIN) * f.height_m;
                 let mut excess = 0.0f64;
                 for p in &own {
@@ -350,10 +404,10 @@ impl TravelPolish {
                     lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
                     excess = excess.max(p.height_m - bound);
                 }
-                at_centre += TRAVEL_PENALTY * excess.max(0.0);
+                at_centre += self.penalty * excess.max(0.0);
             }
             if let Some(limit) = self.rule.travel_limit_m {
-                let s = lp.add_var(TRAVEL_PENALTY, (0.0, f64::INFINITY));
+                let s = lp.add_var(self.penalty, (0.0, f64::INFINITY));
                 let bound = (1.0 - RULE_MARGIN) * limit;
                 let mut excess = 0.0f64;
                 for p in &own {
@@ -362,7 +416,7 @@ impl TravelPolish {
                     lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
                     excess = excess.max(p.height_m - bound);
                 }
-                at_centre += TRAVEL_PENALTY * excess.max(0.0);
+                at_centre += self.penalty * excess.max(0.0);
             }
         }
         let solution = lp.solve().ok()?;

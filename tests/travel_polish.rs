@@ -42,6 +42,7 @@ fn polish(
     let mut p = TravelPolish::new(
         bounds,
         rule.clone(),
+        2.0,
         Candidate {
             position: start.clone(),
             value: first.0,
@@ -72,7 +73,7 @@ fn polish(
         if trackride::pso::better(rating, (best.1, best.2)) {
             best = (asked[0].clone(), rating.0, rating.1);
         }
-        p.tell(rating, rating, &peaks, &travel).unwrap();
+        p.tell(rating, rating, &peaks, &travel, None).unwrap();
     }
     (best.0, best.1, best.2, p.evaluations())
 }

@@ -255,7 +255,7 @@ export class Results {
       h(
         "p",
         { class: "note" },
-        `Each optimum is the best of several independent swarms (restarts), each polished by a bounded pattern search (PI2: by linear programs over wheel 1's travel peaks, the travel polish). The spread is (worst − best)/best over the restarts; above ${SPREAD_WARNING_PERCENT} %, or with a restart that ended infeasible, the optimum carries a warning: a longer search may find a better one, and the button under the table runs the study again with twice the search length (Search length in the PSO panel).`,
+        `Each optimum is the best of several independent swarms (restarts), each polished by a bounded pattern search (PI2 and the fused optima: by linear programs over the wheels' travel peaks, the travel polish). The spread is (worst − best)/best over the restarts; above ${SPREAD_WARNING_PERCENT} %, or with a restart that ended infeasible, the optimum carries a warning: a longer search may find a better one, and the button under the table runs the study again with twice the search length (Search length in the PSO panel).`,
       ),
       this.#el.certs,
     );

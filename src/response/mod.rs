@@ -322,6 +322,9 @@ pub struct Linearisation {
     pub peaks: Vec<steady::Peak>,
     /// Per perturbed allocation, the travel at each peak's wheel and time (m, signed).
     pub travel_m: Vec<Vec<f64>>,
+    /// The perturbed allocations' indexes, when asked for; left out otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub perturbed_indexes: Vec<Indexes>,
 }
 
 /// A vehicle on a road at a speed, ready to rate allocations. Validation happens once, here;
@@ -508,11 +511,13 @@ impl Evaluator {
     /// What the travel polish linearises PI2 and the front-wheel rule with: `alloc`'s indexes
     /// as a search rates them ([`Evaluator::evaluate_objective_batch`], bit for bit), the
     /// tallest travel peaks of every wheel ([`steady::SteadyPlan::travel_peaks`]), and for
-    /// each of the `perturbed` allocations the travel at those peaks' wheels and times.
+    /// each of the `perturbed` allocations the travel at those peaks' wheels and times, and
+    /// with `rate_perturbed` their indexes as a search rates them.
     pub fn linearise(
         &self,
         alloc: &Allocation,
         perturbed: &[Allocation],
+        rate_perturbed: bool,
     ) -> Result<Linearisation, InputError> {
         let indexes = self
             .evaluate_objective_batch(std::slice::from_ref(alloc))
@@ -526,10 +531,18 @@ impl Evaluator {
                 Ok(self.plan.travel_at(&self.vehicle, a, &peaks))
             })
             .collect::<Result<_, InputError>>()?;
+        let perturbed_indexes = if rate_perturbed {
+            self.evaluate_objective_batch(perturbed)
+                .into_iter()
+                .collect::<Result<_, _>>()?
+        } else {
+            Vec::new()
+        };
         Ok(Linearisation {
             indexes,
             peaks,
             travel_m,
+            perturbed_indexes,
         })
     }
 

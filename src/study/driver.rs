@@ -16,13 +16,13 @@ use crate::objective::{
 };
 use crate::pso::{
     latin_hypercube, penalised, travel_penalty, Candidate, PatternSearch, PsoSettings,
-    SearchMethod, Swarm,
+    SearchMethod, Swarm, TRAVEL_PENALTY,
 };
 use crate::response::steady::Peak;
 use crate::response::Evaluator;
 use crate::road::{GjbRoad, Spectrum};
 use crate::setup::Setup;
-use crate::travel_polish::{TravelPolish, TravelRule};
+use crate::travel_polish::{HeldTravel, TravelPolish, TravelRule};
 use crate::vehicle::Allocation;
 use serde::{Deserialize, Serialize};
 
@@ -106,6 +106,16 @@ impl Polish {
     }
 }
 
+/// What a travel polish step's job answered, beside the rating: the centre's travel peaks,
+/// the travel at them at each difference point, and for a fused objective its slope with
+/// wheel 1's travel held.
+#[derive(Debug, Clone)]
+struct Linearised {
+    peaks: Vec<Peak>,
+    travel_m: Vec<Vec<f64>>,
+    held: Option<HeldTravel>,
+}
+
 /// One restart of a search: a swarm, then (robust search) a polish from the swarm's best.
 #[derive(Debug, Clone)]
 struct Branch {
@@ -125,8 +135,9 @@ struct Branch {
     polish_evaluations: usize,
     /// Designs of this restart kept for the fused searches' starts.
     rated: usize,
-    /// The travel polish's peaks and travels of the step in flight.
-    linearised: Option<(Vec<Peak>, Vec<Vec<f64>>)>,
+    /// The travel polish's peaks and travels of the step in flight, and for a fused
+    /// objective how it moves with wheel 1's travel held.
+    linearised: Option<Linearised>,
 }
 
 impl Branch {
@@ -543,6 +554,25 @@ fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
     }
 }
 
+/// How a fused `goal` moves with wheel 1's largest travel held at `centre`'s: its value at
+/// each perturbed point with PI2 set to the centre's, and its slope per metre of PI2 (by a
+/// forward difference of 10⁻⁷ of PI2). `None` for any other goal.
+fn held_travel(goal: &Goal, centre: &Indexes, perturbed: &[Indexes]) -> Option<HeldTravel> {
+    if !matches!(goal, Goal::Fused { .. }) {
+        return None;
+    }
+    let held = |ix: &Indexes, pi2: f64| {
+        let mut pi = ix.pi;
+        pi[1] = pi2;
+        goal.value(&Indexes { pi, ..ix.clone() })
+    };
+    let step = 1e-7 * centre.pi[1].abs().max(f64::MIN_POSITIVE);
+    Some(HeldTravel {
+        values: perturbed.iter().map(|ix| held(ix, centre.pi[1])).collect(),
+        per_travel: (held(centre, centre.pi[1] + step) - goal.value(centre)) / step,
+    })
+}
+
 /// The duty cycle's largest-share condition (the first on a tie), 0-based; 0 without one.
 fn sweep_condition(setup: &Setup) -> usize {
     let Some(duty) = &setup.duty else { return 0 };
@@ -909,6 +939,7 @@ impl StudyDriver {
                         continue;
                     };
                     let perturbed = allocations.collect();
+                    let rate_perturbed = matches!(self.runs[r].goal, Some(Goal::Fused { .. }));
                     self.runs[r].branches[b].results = vec![None];
                     let id = self.issue(Target::Linearise { run: r, branch: b });
                     // A duty cycle polishes PI2 this way only with one condition (see `tell`).
@@ -923,6 +954,7 @@ impl StudyDriver {
                         task: Task::Linearise {
                             allocation,
                             perturbed,
+                            rate_perturbed,
                         },
                     });
                     self.runs[r].branches[b].outstanding = 1;
@@ -1122,12 +1154,17 @@ impl StudyDriver {
                         .push(vec![(l.indexes.pi, l.indexes.violation)]);
                 }
                 let (goal, br) = self.goal_and_branch(run, branch)?;
+                let held = held_travel(&goal, &l.indexes, &l.perturbed_indexes);
                 br.results = vec![Some((
                     goal.value(&l.indexes),
                     l.indexes.violation,
                     l.indexes,
                 ))];
-                br.linearised = Some((l.peaks, l.travel_m));
+                br.linearised = Some(Linearised {
+                    peaks: l.peaks,
+                    travel_m: l.travel_m,
+                    held,
+                });
                 br.outstanding = 0;
                 self.tell(run, branch)?;
             }
@@ -1188,7 +1225,13 @@ impl StudyDriver {
         // PI2 is polished over its travel peaks (src/travel_polish.rs), except on a duty
         // cycle of several conditions, whose PI2 is the worst condition's or a mean: there
         // the pattern search stays. One condition is the mission, bit for bit.
-        let travel_rule = (self.runs[r].goal == Some(Goal::Single { index: 1 })
+        let travel_goal = match &self.runs[r].goal {
+            Some(Goal::Single { index: 1 }) => Some(TRAVEL_PENALTY),
+            // U per metre of PI2 is at most sqrt(w_2)/e0_2 ≤ 1/e0_2.
+            Some(Goal::Fused { e0, .. }) => Some(TRAVEL_PENALTY / e0[1]),
+            _ => None,
+        };
+        let travel_rule = (travel_goal.is_some()
             && self
                 .setup
                 .duty
@@ -1251,7 +1294,11 @@ impl StudyDriver {
                 br.done = p.is_done();
             }
             Some(Polish::Travel(p)) => {
-                let (peaks, travel) = br
+                let Linearised {
+                    peaks,
+                    travel_m,
+                    held,
+                } = br
                     .linearised
                     .take()
                     .ok_or_else(|| InputError::new("job", "missing travel polish answer"))?;
@@ -1260,7 +1307,7 @@ impl StudyDriver {
                     .zip(pairs.first())
                     .ok_or_else(|| InputError::new("job", "missing travel polish rating"))?;
                 let before = p.evaluations();
-                p.tell(rating, ranked, &peaks, &travel)?;
+                p.tell(rating, ranked, &peaks, &travel_m, held.as_ref())?;
                 let cost = p.evaluations() - before;
                 run.evaluations += cost;
                 br.polish_evaluations += cost;
@@ -1274,7 +1321,8 @@ impl StudyDriver {
                     br.swarm_best = br.best.as_ref().map(|(c, _)| c.value);
                     br.done = true;
                     // The polish goes on from the swarm's best under the swarm's ranking
-                    // (the trade-off front's anchors do the same, so they replay this run).
+                    // (the trade-off front's anchors do the same, a PI2 anchor with the
+                    // pattern search).
                     let start = match penalty {
                         Some(_) => br.swarm.best().cloned(),
                         None => br.best.as_ref().map(|(c, _)| c.clone()),
@@ -1285,6 +1333,7 @@ impl StudyDriver {
                                 Some(rule) => Polish::Travel(Box::new(TravelPolish::new(
                                     bounds,
                                     rule,
+                                    travel_goal.unwrap_or(TRAVEL_PENALTY),
                                     c,
                                     lo_step,
                                     min_step,

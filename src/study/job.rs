@@ -45,6 +45,10 @@ pub enum Task {
     Linearise {
         allocation: Allocation,
         perturbed: Vec<Allocation>,
+        /// Rate the perturbed allocations too (a fused objective's polish needs their other
+        /// indexes). Left out when false.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        rate_perturbed: bool,
     },
 }
 
@@ -153,8 +157,9 @@ impl JobRunner {
             Task::Linearise {
                 allocation,
                 perturbed,
+                rate_perturbed,
             } => Ok(JobOutput::Linearise {
-                linearisation: Box::new(ev.linearise(allocation, perturbed)?),
+                linearisation: Box::new(ev.linearise(allocation, perturbed, *rate_perturbed)?),
             }),
             Task::Responses {
                 allocation,

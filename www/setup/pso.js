@@ -104,7 +104,7 @@ export class PsoPanel {
       h(
         "p",
         { class: "note" },
-        "Robust: independent swarms from structured and Latin-hypercube starts, each polished by a bounded pattern search (PI2 by the travel polish: linear programs over the travel peaks); their spread is each optimum's certificate. Paper: the paper's single PSO, to reproduce its Table 3 as it ran. Search length (robust only): ×N runs every swarm N times as long and lets the study spend N times its budget of evaluations, for N times the time; longer searches miss the best allocation less often (measured on 56 optima against the best of searches 20 times the default, 20 times ×2 and 20 times ×8: ×1 misses 8 by more than 0.5 %, all of them fused optima; docs/MODEL.md §7).",
+        "Robust: independent swarms from structured and Latin-hypercube starts, each polished by a bounded pattern search (PI2 and the fused optima by the travel polish: linear programs over the travel peaks); their spread is each optimum's certificate. Paper: the paper's single PSO, to reproduce its Table 3 as it ran. Search length (robust only): ×N runs every swarm N times as long and lets the study spend N times its budget of evaluations, for N times the time; longer searches miss the best allocation less often (measured on 56 optima against the best of searches 20 times the default, 20 times ×2 and 20 times ×8: ×1 misses 5 by more than 0.5 %, all of them fused optima; docs/MODEL.md §7).",
       ),
       h(
         "details",
