@@ -388,30 +388,23 @@ impl TravelPolish {
             if own.is_empty() {
                 continue;
             }
-            if let Some(f) = front {
+            // The wheel's bounds, each with a slack of its own: its front wheel's tallest peak,
+            // which moves with the step, and the travel limit, which does not.
+            let limits = [
+                front.map(|f| ((1.0 - RULE_MARGIN) * f.height_m, Some(&f.gradient))),
+                self.rule
+                    .travel_limit_m
+                    .map(|limit| ((1.0 - RULE_MARGIN) * limit, None)),
+            ];
+            for (bound, moving) in limits.into_iter().flatten() {
                 let s = lp.add_var(self.penalty, (0.0, f64::INFINITY));
-                let bound = (1.0 - RULE_MARGIN) * f.height_m;
                 let mut excess = 0.0f64;
                 for p in &own {
-                    let g: Vec<f64> = p
-                        .gradient
-                        .iter()
-                        .zip(&f.gradient)
-                        .map(|(a, b)| a - b)
-                        .collect();
+                    let g: Vec<f64> = match moving {
+                        Some(fg) => p.gradient.iter().zip(fg).map(|(a, b)| a - b).collect(),
+                        None => p.gradient.clone(),
+                    };
                     let mut e = row(&g, 1.0);
-                    e.push((s, -1.0));
-                    lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
-                    excess = excess.max(p.height_m - bound);
-                }
-                at_centre += self.penalty * excess.max(0.0);
-            }
-            if let Some(limit) = self.rule.travel_limit_m {
-                let s = lp.add_var(self.penalty, (0.0, f64::INFINITY));
-                let bound = (1.0 - RULE_MARGIN) * limit;
-                let mut excess = 0.0f64;
-                for p in &own {
-                    let mut e = row(&p.gradient, 1.0);
                     e.push((s, -1.0));
                     lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
                     excess = excess.max(p.height_m - bound);
