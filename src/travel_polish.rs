@@ -23,11 +23,13 @@
 //! bits are the same natively and in wasm.
 
 use crate::error::InputError;
-use crate::indexes::Constraints;
+use crate::indexes::{Constraints, Indexes};
+use crate::objective::Goal;
 use crate::pso::{better, Bounds, Candidate};
 use crate::response::steady::Peak;
 use crate::vehicle::{Side, Vehicle};
 use microlp::{ComparisonOp, OptimizationDirection, Problem};
+use serde::{Deserialize, Serialize};
 
 /// Forward-difference step of each variable, as a share of its range.
 const DIFFERENCE_STEP: f64 = 1e-6;
@@ -43,7 +45,7 @@ const RULE_MARGIN: f64 = 1e-4;
 const MOST_GROWTH: f64 = 4.0;
 
 /// Which travels the polish minimises and bounds, from the vehicle and the constraints.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TravelRule {
     /// Per wheel, the front wheel whose largest travel bounds it under the front-wheel rule
     /// (none for the front wheels, or without the rule).
@@ -73,14 +75,14 @@ impl TravelRule {
 
 /// One peak as the linear model sees it: its height |travel| (m) and the height's gradient
 /// per unit step of each variable measured in its range.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Piece {
     wheel: usize,
     height_m: f64,
     gradient: Vec<f64>,
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Centre {
     position: Vec<f64>,
     /// The rating as the search ranks it.
@@ -104,10 +106,33 @@ pub struct HeldTravel {
     pub per_travel: f64,
 }
 
+impl HeldTravel {
+    /// How a fused `goal` moves with wheel 1's largest travel held at `centre`'s: its value
+    /// at each perturbed point with PI2 set to the centre's, and its slope per metre of PI2
+    /// (by a forward difference of 10⁻⁷ of PI2). `None` for any other goal.
+    pub fn of(goal: &Goal, centre: &Indexes, perturbed: &[Indexes]) -> Option<HeldTravel> {
+        if !matches!(goal, Goal::Fused { .. }) {
+            return None;
+        }
+        let held = |ix: &Indexes, pi2: f64| {
+            let mut pi = ix.pi;
+            pi[1] = pi2;
+            goal.value(&Indexes { pi, ..ix.clone() })
+        };
+        let step = 1e-7 * centre.pi[1].abs().max(f64::MIN_POSITIVE);
+        Some(HeldTravel {
+            values: perturbed.iter().map(|ix| held(ix, centre.pi[1])).collect(),
+            per_travel: (held(centre, centre.pi[1] + step) - goal.value(centre)) / step,
+        })
+    }
+}
+
 /// The polish, ask/tell like [`crate::pso::PatternSearch`]: `ask` gives the point to rate
 /// and one point a small step along each variable; `tell` takes the point's rating and
-/// [`crate::response::Evaluator::linearise`]'s peaks and travels.
-#[derive(Debug, Clone)]
+/// [`crate::response::Evaluator::linearise`]'s peaks and travels. Its whole state
+/// serialises, so a study job can carry it to a worker, which runs a chunk of steps there
+/// and hands it back (`study::Task::TravelPolish`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TravelPolish {
     bounds: Bounds,
     rule: TravelRule,
@@ -209,6 +234,37 @@ impl TravelPolish {
     /// Points rated so far.
     pub fn evaluations(&self) -> usize {
         self.spent
+    }
+
+    /// Evaluations one step costs: the point and one difference point per variable.
+    pub fn evaluations_per_step(&self) -> usize {
+        self.step_cost()
+    }
+
+    /// Whether a state that travelled (a job's) is one this type could have built in the
+    /// search box `bounds`: every length as `new` and `tell` leave them, so `tell` cannot
+    /// index past them.
+    pub fn is_consistent(&self, bounds: &Bounds) -> bool {
+        let n = bounds.dimension();
+        self.bounds == *bounds
+            && [
+                self.radius,
+                self.min_radius,
+                self.max_radius,
+                self.predicted_gain,
+            ]
+            .iter()
+            .all(|x| x.is_finite())
+            && self.asked.len() == if self.done { 0 } else { n + 1 }
+            && self
+                .asked
+                .iter()
+                .all(|x| x.len() == n && x.iter().all(|v| v.is_finite()))
+            && self.centre.as_ref().is_none_or(|c| {
+                c.position.len() == n
+                    && c.held_gradient.len() == n
+                    && c.pieces.iter().all(|p| p.gradient.len() == n)
+            })
     }
 
     /// The centre's ranked value after each step.

@@ -313,7 +313,7 @@ impl Study {
 struct PageJob {
     id: u64,
     label: String,
-    /// The task's kind: `indexes`, `responses`, `duty_indexes` or `linearise`.
+    /// The task's kind: `indexes`, `responses`, `duty_indexes` or `travel_polish`.
     kind: String,
     allocation_count: usize,
     /// Conditions each allocation is rated in (a duty job's; 1 otherwise).
@@ -330,8 +330,10 @@ impl PageJob {
             Task::DutyIndexes { duty, allocations } => {
                 ("duty_indexes", allocations.len(), duty.conditions.len())
             }
-            // The polish step's solves, each cheaper than a rating: a budget on the safe side.
-            Task::Linearise { perturbed, .. } => ("linearise", 1 + perturbed.len(), 1),
+            // The polish steps' solves, each cheaper than a rating: a budget on the safe side.
+            Task::TravelPolish {
+                max_evaluations, ..
+            } => ("travel_polish", *max_evaluations, 1),
         };
         Ok(PageJob {
             id: job.id,

@@ -567,7 +567,7 @@ proptest! {
                 prop_assert_eq!(indexes.len() as f64, w[1]);
                 prop_assert!(indexes.iter().all(|d| d.per_condition.len() as f64 == w[3] - 1.0));
             }
-            Ok(JobOutput::Responses { .. } | JobOutput::Linearise { .. }) => {
+            Ok(JobOutput::Responses { .. } | JobOutput::TravelPolish { .. }) => {
                 prop_assert!(false, "a wire form only decodes as indexes")
             }
             Err(e) => typed(&e),

@@ -179,3 +179,127 @@ fn the_polish_never_rates_more_than_its_cap() {
         );
     }
 }
+
+/// A travel polish job of many steps against one job a step: the same polish afterwards and
+/// the same rated points, bit for bit (the driver's jobs are cut either way), for PI2 in free
+/// mode (ranked by the exact penalty) and for the equal-weight fused objective, with the
+/// polish's state through JSON text (how the page hands a job to a worker) unchanged; and a polish
+/// built for another design space is refused by name instead of indexing past its vectors.
+#[test]
+fn a_polish_run_in_one_job_matches_one_job_a_step() {
+    use trackride::objective::{Goal, Mode, EQUAL_WEIGHTS};
+    use trackride::pso::{travel_penalty, TRAVEL_PENALTY};
+    use trackride::study::{Job, JobOutput, JobRunner, PolishSteps, Task};
+
+    let mut setup = trackride::setup::Setup::default();
+    setup.conditions.road.harmonics = 40;
+    setup.conditions.min_window_s = 5.0;
+    setup.design.mode = Mode::Free;
+    let bounds = setup.design.bounds(&setup.vehicle);
+    let n = bounds.dimension();
+    let rule = TravelRule::new(&setup.vehicle, &setup.constraints);
+    let start: Vec<f64> = (0..n)
+        .map(|j| bounds.lo[j] + (0.3 + 0.4 * (j % 3) as f64 / 2.0) * (bounds.hi[j] - bounds.lo[j]))
+        .collect();
+    let e0 = [1.0, 0.03, 0.2, 0.13, 1.5];
+    let goals = [
+        (Goal::Single { index: 1 }, TRAVEL_PENALTY),
+        (
+            Goal::Fused {
+                weights: EQUAL_WEIGHTS,
+                e0,
+                extra: Vec::new(),
+            },
+            TRAVEL_PENALTY / e0[1],
+        ),
+    ];
+    for (goal, weight) in goals {
+        let penalty = match goal {
+            Goal::Single { index } => travel_penalty(index, n),
+            _ => None,
+        };
+        let fresh = TravelPolish::new(
+            bounds.clone(),
+            rule.clone(),
+            weight,
+            Candidate {
+                position: start.clone(),
+                value: f64::NAN,
+                violation: 0.0,
+            },
+            0.05,
+            1e-3,
+            8 * (n + 1),
+        )
+        .unwrap();
+        let job = |polish: TravelPolish, max_evaluations: usize| Job {
+            id: 0,
+            label: "PI2".into(),
+            conditions: setup.conditions.clone(),
+            task: Task::TravelPolish {
+                polish: Box::new(polish),
+                goal: goal.clone(),
+                penalty,
+                max_evaluations,
+            },
+        };
+        let mut runner = JobRunner::new();
+        let mut run = |polish: TravelPolish, max_evaluations: usize| -> PolishSteps {
+            match runner.run(&setup, &job(polish, max_evaluations)).unwrap() {
+                JobOutput::TravelPolish { steps } => *steps,
+                other => panic!("a polish job answered {other:?}"),
+            }
+        };
+        let whole = run(fresh.clone(), usize::MAX / 2);
+        assert!(whole.polish.is_done() && whole.rated.len() > 1);
+        let mut polish = fresh.clone();
+        let mut rated = Vec::new();
+        while !polish.is_done() {
+            // Less than a step's cost still runs one step.
+            // As the page carries it: the job as JSON text, the answer as an object.
+            let text = serde_json::to_string(&job(polish.clone(), 1)).unwrap();
+            let carried: Job = serde_json::from_str(&text).unwrap();
+            assert_eq!(carried, job(polish.clone(), 1));
+            let step = run(polish, 1);
+            assert_eq!(step.rated.len(), 1);
+            rated.extend(step.rated);
+            polish = step.polish;
+        }
+        assert_eq!(polish, whole.polish);
+        assert_eq!(rated, whole.rated);
+        assert_eq!(polish.evaluations(), rated.len() * (n + 1));
+    }
+
+    // The same state in a box of other dimension (symmetric mode) or other bounds.
+    let polish = TravelPolish::new(
+        Bounds::new(vec![0.0; n], vec![1.0; n]).unwrap(),
+        rule,
+        TRAVEL_PENALTY,
+        Candidate {
+            position: vec![0.5; n],
+            value: 0.0,
+            violation: 0.0,
+        },
+        0.05,
+        1e-3,
+        100,
+    )
+    .unwrap();
+    let refused = JobRunner::new()
+        .run(
+            &setup,
+            &Job {
+                id: 1,
+                label: "PI2".into(),
+                conditions: setup.conditions.clone(),
+                task: Task::TravelPolish {
+                    polish: Box::new(polish),
+                    goal: Goal::Single { index: 1 },
+                    penalty: None,
+                    max_evaluations: 100,
+                },
+            },
+        )
+        .unwrap_err();
+    assert_eq!(refused.field, "job");
+}

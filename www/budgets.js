@@ -37,6 +37,7 @@ export function jobStep(job) {
   if (job.kind === "responses") return `the response simulation (${job.label})`;
   if (job.label.startsWith("sweep")) return `the sweep point ${job.label}`;
   const n = job.allocation_count;
+  if (job.kind === "travel_polish") return `polishing the ${job.label} search (at most ${n} evaluations)`;
   // The finish stage's "duty cycle conditions" job: the final designs in every condition.
   if (job.label.startsWith("duty")) return `rating ${n} designs in every condition of the duty cycle`;
   return `evaluating ${n} allocation${n === 1 ? "" : "s"} for the ${job.label} search`;

@@ -1,7 +1,7 @@
 //! [`StudyDriver`]: the study's state machine. It owns every swarm, hands out jobs, takes
 //! their outputs back and moves from stage to stage.
 
-use super::job::{Job, JobOutput, Responses, Task};
+use super::job::{Job, JobOutput, PolishSteps, Responses, Task};
 use super::report::{
     Baseline, Certificate, ConditionReport, DutyReport, ModalSet, Optimum, Repair, ResponseSet,
     RunName, SingleConditionOptimum, StudyReport, SweepPoint, Table3, Table3Extra,
@@ -18,11 +18,10 @@ use crate::pso::{
     latin_hypercube, penalised, travel_penalty, Candidate, PatternSearch, PsoSettings,
     SearchMethod, Swarm, TRAVEL_PENALTY,
 };
-use crate::response::steady::Peak;
 use crate::response::Evaluator;
 use crate::road::{GjbRoad, Spectrum};
 use crate::setup::Setup;
-use crate::travel_polish::{HeldTravel, TravelPolish, TravelRule};
+use crate::travel_polish::{TravelPolish, TravelRule};
 use crate::vehicle::Allocation;
 use serde::{Deserialize, Serialize};
 
@@ -106,15 +105,12 @@ impl Polish {
     }
 }
 
-/// What a travel polish step's job answered, beside the rating: the centre's travel peaks,
-/// the travel at them at each difference point, and for a fused objective its slope with
-/// wheel 1's travel held.
-#[derive(Debug, Clone)]
-struct Linearised {
-    peaks: Vec<Peak>,
-    travel_m: Vec<Vec<f64>>,
-    held: Option<HeldTravel>,
-}
+/// Evaluations a travel polish job may spend at most (at least one step runs): a default
+/// study's polish in one job. Each job is two round trips through the page's main thread, and
+/// the steps depend on each other, so one job a step left the workers waiting on the page
+/// (measured by scripts/bench-web: 9.4 s against 7.9 s for the study before the polish); a
+/// cap keeps a longer search's jobs as short as a default one's.
+const POLISH_JOB_EVALUATIONS: usize = 640;
 
 /// One restart of a search: a swarm, then (robust search) a polish from the swarm's best.
 #[derive(Debug, Clone)]
@@ -135,9 +131,8 @@ struct Branch {
     polish_evaluations: usize,
     /// Designs of this restart kept for the fused searches' starts.
     rated: usize,
-    /// The travel polish's peaks and travels of the step in flight, and for a fused
-    /// objective how it moves with wheel 1's travel held.
-    linearised: Option<Linearised>,
+    /// The travel polish job's answer, until `tell` takes it.
+    polished: Option<PolishSteps>,
 }
 
 impl Branch {
@@ -211,8 +206,8 @@ enum Target {
         branch: usize,
         start: usize,
     },
-    /// A travel polish step of a restart.
-    Linearise {
+    /// Steps of a restart's travel polish.
+    TravelPolish {
         run: usize,
         branch: usize,
     },
@@ -550,27 +545,17 @@ fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
         swarm_evaluations: 0,
         polish_evaluations: 0,
         rated: 0,
-        linearised: None,
+        polished: None,
     }
 }
 
-/// How a fused `goal` moves with wheel 1's largest travel held at `centre`'s: its value at
-/// each perturbed point with PI2 set to the centre's, and its slope per metre of PI2 (by a
-/// forward difference of 10⁻⁷ of PI2). `None` for any other goal.
-fn held_travel(goal: &Goal, centre: &Indexes, perturbed: &[Indexes]) -> Option<HeldTravel> {
-    if !matches!(goal, Goal::Fused { .. }) {
-        return None;
+/// The exact penalty per unit of violation a search of `goal` ranks by, if any (PI2's in
+/// free mode, `pso::travel_penalty`).
+fn ranking_penalty(goal: &Goal, dimension: usize) -> Option<f64> {
+    match goal {
+        Goal::Single { index } => travel_penalty(*index, dimension),
+        _ => None,
     }
-    let held = |ix: &Indexes, pi2: f64| {
-        let mut pi = ix.pi;
-        pi[1] = pi2;
-        goal.value(&Indexes { pi, ..ix.clone() })
-    };
-    let step = 1e-7 * centre.pi[1].abs().max(f64::MIN_POSITIVE);
-    Some(HeldTravel {
-        values: perturbed.iter().map(|ix| held(ix, centre.pi[1])).collect(),
-        per_travel: (held(centre, centre.pi[1] + step) - goal.value(centre)) / step,
-    })
 }
 
 /// The duty cycle's largest-share condition (the first on a tie), 0-based; 0 without one.
@@ -931,18 +916,14 @@ impl StudyDriver {
                 }
                 let positions: Vec<Vec<f64>> = branch.ask().to_vec();
                 let n = positions.len();
-                if let Some(Polish::Travel(_)) = &branch.polish {
-                    let mut allocations = positions
-                        .iter()
-                        .map(|x| self.setup.design.allocation(&self.setup.vehicle, x));
-                    let Some(allocation) = allocations.next() else {
-                        continue;
-                    };
-                    let perturbed = allocations.collect();
-                    let rate_perturbed = matches!(self.runs[r].goal, Some(Goal::Fused { .. }));
-                    self.runs[r].branches[b].results = vec![None];
-                    let id = self.issue(Target::Linearise { run: r, branch: b });
-                    // A duty cycle polishes PI2 this way only with one condition (see `tell`).
+                if let Some(Polish::Travel(polish)) = &branch.polish {
+                    let polish = polish.clone();
+                    let goal = self.runs[r].goal.clone();
+                    let Some(goal) = goal else { continue };
+                    let dimension = self.setup.design.bounds(&self.setup.vehicle).dimension();
+                    let penalty = ranking_penalty(&goal, dimension);
+                    let id = self.issue(Target::TravelPolish { run: r, branch: b });
+                    // A duty cycle polishes this way only with one condition (see `tell`).
                     let conditions = match &self.setup.duty {
                         Some(duty) => duty.conditions_of(&self.setup.conditions, 0),
                         None => self.setup.conditions.clone(),
@@ -951,10 +932,11 @@ impl StudyDriver {
                         id,
                         label: self.run_name(r).as_str().to_string(),
                         conditions,
-                        task: Task::Linearise {
-                            allocation,
-                            perturbed,
-                            rate_perturbed,
+                        task: Task::TravelPolish {
+                            polish,
+                            goal,
+                            penalty,
+                            max_evaluations: POLISH_JOB_EVALUATIONS,
                         },
                     });
                     self.runs[r].branches[b].outstanding = 1;
@@ -1142,29 +1124,30 @@ impl StudyDriver {
                     self.tell(run, branch)?;
                 }
             }
-            (Target::Linearise { run, branch }, JobOutput::Linearise { linearisation }) => {
-                let l = *linearisation;
+            (Target::TravelPolish { run, branch }, JobOutput::TravelPolish { steps }) => {
+                let steps = *steps;
                 if self.setup.duty.is_some() {
                     // The one condition's indexes are the mission's (see `tell`).
-                    let (_, br) = self.goal_and_branch(run, branch)?;
-                    let x = br.ask().first().cloned().unwrap_or_default();
-                    self.archive.positions.push(x);
-                    self.archive
-                        .per_condition
-                        .push(vec![(l.indexes.pi, l.indexes.violation)]);
+                    for p in &steps.rated {
+                        self.archive.positions.push(p.position.clone());
+                        self.archive
+                            .per_condition
+                            .push(vec![(p.indexes.pi, p.indexes.violation)]);
+                    }
                 }
                 let (goal, br) = self.goal_and_branch(run, branch)?;
-                let held = held_travel(&goal, &l.indexes, &l.perturbed_indexes);
-                br.results = vec![Some((
-                    goal.value(&l.indexes),
-                    l.indexes.violation,
-                    l.indexes,
-                ))];
-                br.linearised = Some(Linearised {
-                    peaks: l.peaks,
-                    travel_m: l.travel_m,
-                    held,
-                });
+                br.results = steps
+                    .rated
+                    .iter()
+                    .map(|p| {
+                        Some((
+                            goal.value(&p.indexes),
+                            p.indexes.violation,
+                            p.indexes.clone(),
+                        ))
+                    })
+                    .collect();
+                br.polished = Some(steps);
                 br.outstanding = 0;
                 self.tell(run, branch)?;
             }
@@ -1240,14 +1223,18 @@ impl StudyDriver {
         .then(|| TravelRule::new(&self.setup.vehicle, &self.setup.constraints));
         let run = &mut self.runs[r];
         // What the swarm and the polish rank by; `br.best` keeps the feasibility rules.
-        let penalty = match run.goal {
-            Some(Goal::Single { index }) => travel_penalty(index, bounds.dimension()),
-            _ => None,
-        };
+        let penalty = run
+            .goal
+            .as_ref()
+            .and_then(|g| ranking_penalty(g, bounds.dimension()));
         let share = RATED_CAP / (5 + self.extras.len()) / run.branches.len().max(1);
         let br = &mut run.branches[b];
         let results = std::mem::take(&mut br.results);
-        let positions = br.ask().to_vec();
+        let polished = br.polished.take();
+        let positions = match &polished {
+            Some(steps) => steps.rated.iter().map(|p| p.position.clone()).collect(),
+            None => br.ask().to_vec(),
+        };
         let mut pairs = Vec::with_capacity(results.len());
         let mut raw = Vec::with_capacity(results.len());
         // Each restart keeps at most its share of the cap, in its own order, so which designs
@@ -1294,21 +1281,13 @@ impl StudyDriver {
                 br.done = p.is_done();
             }
             Some(Polish::Travel(p)) => {
-                let Linearised {
-                    peaks,
-                    travel_m,
-                    held,
-                } = br
-                    .linearised
-                    .take()
+                let steps = polished
                     .ok_or_else(|| InputError::new("job", "missing travel polish answer"))?;
-                let (&rating, &ranked) = raw
-                    .first()
-                    .zip(pairs.first())
-                    .ok_or_else(|| InputError::new("job", "missing travel polish rating"))?;
-                let before = p.evaluations();
-                p.tell(rating, ranked, &peaks, &travel_m, held.as_ref())?;
-                let cost = p.evaluations() - before;
+                if steps.polish.evaluations() < p.evaluations() {
+                    return Err(InputError::new("job", "the travel polish went backwards"));
+                }
+                let cost = steps.polish.evaluations() - p.evaluations();
+                **p = steps.polish;
                 run.evaluations += cost;
                 br.polish_evaluations += cost;
                 br.done = p.is_done();

@@ -3,8 +3,11 @@
 use crate::duty::{DutyCycle, DutyEvaluator, DutyIndexes};
 use crate::error::InputError;
 use crate::indexes::Indexes;
-use crate::response::{Conditions, Evaluator, Linearisation};
+use crate::objective::Goal;
+use crate::pso::penalised;
+use crate::response::{Conditions, Evaluator};
 use crate::setup::Setup;
+use crate::travel_polish::{HeldTravel, TravelPolish};
 use crate::vehicle::Allocation;
 use serde::{Deserialize, Serialize};
 
@@ -39,16 +42,19 @@ pub enum Task {
         duty: DutyCycle,
         allocations: Vec<Allocation>,
     },
-    /// One step of the travel polish: rate `allocation` as a search does, find its travel
-    /// peaks, and take the travel at them under each of the `perturbed` allocations
-    /// ([`Evaluator::linearise`]).
-    Linearise {
-        allocation: Allocation,
-        perturbed: Vec<Allocation>,
-        /// Rate the perturbed allocations too (a fused objective's polish needs their other
-        /// indexes). Left out when false.
-        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-        rate_perturbed: bool,
+    /// Steps of a restart's travel polish, run here one after another until it ends or
+    /// another step would take it past `max_evaluations` (at least one step runs). Each step
+    /// rates the asked point as a search does ([`Evaluator::linearise`]), ranks it by `goal`
+    /// and `penalty` as the driver would, and tells the polish. The polish travels with the
+    /// job and comes back advanced: the same steps in the same order as one job a step, so
+    /// the same bits, without a round trip through the page's main thread per step.
+    TravelPolish {
+        polish: Box<TravelPolish>,
+        goal: Goal,
+        /// The search's exact penalty per unit of violation, if it ranks by one.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        penalty: Option<f64>,
+        max_evaluations: usize,
     },
 }
 
@@ -58,7 +64,22 @@ pub enum JobOutput {
     Indexes { indexes: Vec<Indexes> },
     Responses { responses: Box<Responses> },
     DutyIndexes { indexes: Vec<DutyIndexes> },
-    Linearise { linearisation: Box<Linearisation> },
+    TravelPolish { steps: Box<PolishSteps> },
+}
+
+/// A [`Task::TravelPolish`] job's answer: the polish as it stands after the steps, and each
+/// step's rated point with its indexes, in order (the driver keeps the best of them and the
+/// designs it hands the fused searches, as it does for any rated point).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolishSteps {
+    pub polish: TravelPolish,
+    pub rated: Vec<RatedPoint>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RatedPoint {
+    pub position: Vec<f64>,
+    pub indexes: Indexes,
 }
 
 /// The histories the paper plots (Figures 1, 5b and 14), for one allocation.
@@ -154,12 +175,20 @@ impl JobRunner {
                 .collect::<Result<_, _>>()?,
             }),
             Task::DutyIndexes { .. } => Err(InputError::new("job", "duty job on the wrong path")),
-            Task::Linearise {
-                allocation,
-                perturbed,
-                rate_perturbed,
-            } => Ok(JobOutput::Linearise {
-                linearisation: Box::new(ev.linearise(allocation, perturbed, *rate_perturbed)?),
+            Task::TravelPolish {
+                polish,
+                goal,
+                penalty,
+                max_evaluations,
+            } => Ok(JobOutput::TravelPolish {
+                steps: Box::new(polish_steps(
+                    setup,
+                    ev,
+                    polish,
+                    goal,
+                    *penalty,
+                    *max_evaluations,
+                )?),
             }),
             Task::Responses {
                 allocation,
@@ -191,4 +220,53 @@ impl JobRunner {
             }
         }
     }
+}
+
+/// Runs a [`Task::TravelPolish`] job's steps.
+fn polish_steps(
+    setup: &Setup,
+    ev: &Evaluator,
+    polish: &TravelPolish,
+    goal: &Goal,
+    penalty: Option<f64>,
+    max_evaluations: usize,
+) -> Result<PolishSteps, InputError> {
+    if !polish.is_consistent(&setup.design.bounds(&setup.vehicle)) {
+        return Err(InputError::new(
+            "job",
+            "the travel polish does not fit the setup's design space",
+        ));
+    }
+    let mut polish = polish.clone();
+    let mut rated = Vec::new();
+    let start = polish.evaluations();
+    let fused = matches!(goal, Goal::Fused { .. });
+    while !polish.is_done()
+        && (rated.is_empty()
+            || polish.evaluations() + polish.evaluations_per_step() <= start + max_evaluations)
+    {
+        let mut allocations = polish
+            .ask()
+            .iter()
+            .map(|x| setup.design.allocation(&setup.vehicle, x));
+        let (Some(allocation), position) = (allocations.next(), polish.ask()[0].clone()) else {
+            break;
+        };
+        let perturbed: Vec<Allocation> = allocations.collect();
+        let l = ev.linearise(&allocation, &perturbed, fused)?;
+        let raw = (goal.value(&l.indexes), l.indexes.violation);
+        let held = HeldTravel::of(goal, &l.indexes, &l.perturbed_indexes);
+        polish.tell(
+            raw,
+            penalised(raw, penalty),
+            &l.peaks,
+            &l.travel_m,
+            held.as_ref(),
+        )?;
+        rated.push(RatedPoint {
+            position,
+            indexes: l.indexes,
+        });
+    }
+    Ok(PolishSteps { polish, rated })
 }

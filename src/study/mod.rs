@@ -26,7 +26,7 @@ pub use driver::{
     evaluations_at_most, single_index_swarms, Phase, Progress, RunState, StageProgress,
     StudyDriver, RUN_NAMES,
 };
-pub use job::{Job, JobOutput, JobRunner, Responses, Task};
+pub use job::{Job, JobOutput, JobRunner, PolishSteps, RatedPoint, Responses, Task};
 #[cfg(not(target_arch = "wasm32"))]
 pub use native::run_native;
 pub use native::run_serial;

@@ -55,7 +55,7 @@ pub fn encode_output(output: &JobOutput) -> Option<Vec<f64>> {
                 .collect();
             (1.0, groups, records)
         }
-        JobOutput::Responses { .. } | JobOutput::Linearise { .. } => return None,
+        JobOutput::Responses { .. } | JobOutput::TravelPolish { .. } => return None,
     };
     let wheels = records.first().map_or(0, |ix| ix.max_disp.len());
     let count = records.len() / groups;
