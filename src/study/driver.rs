@@ -106,10 +106,10 @@ impl Polish {
 }
 
 /// Evaluations a travel polish job may spend at most (at least one step runs): a default
-/// study's polish in one job. Each job is two round trips through the page's main thread, and
-/// the steps depend on each other, so one job a step left the workers waiting on the page
-/// (measured by scripts/bench-web: 9.4 s against 7.9 s for the study before the polish); a
-/// cap keeps a longer search's jobs as short as a default one's.
+/// study's polish in one job. Its steps depend on each other, and one job a step cost two
+/// round trips through the page's main thread each (the default study: 1 746 jobs, 1 459 now;
+/// its browser time did not move measurably, scripts/bench-web in README.md); a cap keeps a
+/// longer search's jobs as short as a default one's.
 const POLISH_JOB_EVALUATIONS: usize = 640;
 
 /// One restart of a search: a swarm, then (robust search) a polish from the swarm's best.
