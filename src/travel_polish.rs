@@ -199,7 +199,7 @@ impl TravelPolish {
 
     /// Asks for `x` and its difference points, or ends the polish if the cap forbids.
     fn ask_at(&mut self, x: Vec<f64>) {
-        if self.spent + self.step_cost() > self.cap {
+        if self.spent.saturating_add(self.step_cost()) > self.cap {
             self.done = true;
             self.asked.clear();
             return;
@@ -296,7 +296,7 @@ impl TravelPolish {
                 "the travel polish's answer does not match what it asked",
             ));
         }
-        self.spent += self.step_cost();
+        self.spent = self.spent.saturating_add(self.step_cost());
         let x = self.asked[0].clone();
         let pieces = peaks
             .iter()

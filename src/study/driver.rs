@@ -1283,8 +1283,13 @@ impl StudyDriver {
             Some(Polish::Travel(p)) => {
                 let steps = polished
                     .ok_or_else(|| InputError::new("job", "missing travel polish answer"))?;
-                if steps.polish.evaluations() < p.evaluations() {
-                    return Err(InputError::new("job", "the travel polish went backwards"));
+                if steps.polish.evaluations() < p.evaluations()
+                    || !steps.polish.is_consistent(&bounds)
+                {
+                    return Err(InputError::new(
+                        "job",
+                        "the travel polish came back changed beyond its steps",
+                    ));
                 }
                 let cost = steps.polish.evaluations() - p.evaluations();
                 **p = steps.polish;

@@ -239,17 +239,23 @@ fn polish_steps(
     }
     let mut polish = polish.clone();
     let mut rated = Vec::new();
-    let start = polish.evaluations();
+    let most = polish.evaluations().saturating_add(max_evaluations);
     let fused = matches!(goal, Goal::Fused { .. });
     while !polish.is_done()
         && (rated.is_empty()
-            || polish.evaluations() + polish.evaluations_per_step() <= start + max_evaluations)
+            || polish
+                .evaluations()
+                .saturating_add(polish.evaluations_per_step())
+                <= most)
     {
+        let Some(position) = polish.ask().first().cloned() else {
+            break;
+        };
         let mut allocations = polish
             .ask()
             .iter()
             .map(|x| setup.design.allocation(&setup.vehicle, x));
-        let (Some(allocation), position) = (allocations.next(), polish.ask()[0].clone()) else {
+        let Some(allocation) = allocations.next() else {
             break;
         };
         let perturbed: Vec<Allocation> = allocations.collect();
