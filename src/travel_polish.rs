@@ -193,13 +193,14 @@ impl TravelPolish {
         Ok(p)
     }
 
-    fn step_cost(&self) -> usize {
+    /// Evaluations one step costs: the point and one difference point per variable.
+    pub fn evaluations_per_step(&self) -> usize {
         1 + self.bounds.dimension()
     }
 
     /// Asks for `x` and its difference points, or ends the polish if the cap forbids.
     fn ask_at(&mut self, x: Vec<f64>) {
-        if self.spent.saturating_add(self.step_cost()) > self.cap {
+        if self.spent.saturating_add(self.evaluations_per_step()) > self.cap {
             self.done = true;
             self.asked.clear();
             return;
@@ -234,11 +235,6 @@ impl TravelPolish {
     /// Points rated so far.
     pub fn evaluations(&self) -> usize {
         self.spent
-    }
-
-    /// Evaluations one step costs: the point and one difference point per variable.
-    pub fn evaluations_per_step(&self) -> usize {
-        self.step_cost()
     }
 
     /// Whether a state that travelled (a job's) is one this type could have built in the
@@ -296,7 +292,7 @@ impl TravelPolish {
                 "the travel polish's answer does not match what it asked",
             ));
         }
-        self.spent = self.spent.saturating_add(self.step_cost());
+        self.spent = self.spent.saturating_add(self.evaluations_per_step());
         let x = self.asked[0].clone();
         let pieces = peaks
             .iter()

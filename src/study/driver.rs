@@ -914,8 +914,6 @@ impl StudyDriver {
                 if branch.done || branch.outstanding > 0 {
                     continue;
                 }
-                let positions: Vec<Vec<f64>> = branch.ask().to_vec();
-                let n = positions.len();
                 if let Some(Polish::Travel(polish)) = &branch.polish {
                     let polish = polish.clone();
                     let goal = self.runs[r].goal.clone();
@@ -942,6 +940,8 @@ impl StudyDriver {
                     self.runs[r].branches[b].outstanding = 1;
                     continue;
                 }
+                let positions: Vec<Vec<f64>> = branch.ask().to_vec();
+                let n = positions.len();
                 self.runs[r].branches[b].results = vec![None; n];
                 let mut start = 0;
                 while start < n {
@@ -1236,7 +1236,6 @@ impl StudyDriver {
             None => br.ask().to_vec(),
         };
         let mut pairs = Vec::with_capacity(results.len());
-        let mut raw = Vec::with_capacity(results.len());
         // Each restart keeps at most its share of the cap, in its own order, so which designs
         // are kept does not depend on the order the restarts' jobs completed in.
         let keep = self.phase == Phase::Singles && rated_starts(&self.setup);
@@ -1244,7 +1243,6 @@ impl StudyDriver {
             let (value, violation, ix) =
                 res.ok_or_else(|| InputError::new("job", "missing particle result"))?;
             pairs.push(penalised((value, violation), penalty));
-            raw.push((value, violation));
             if keep
                 && br.rated < share
                 && ix.violation == 0.0
