@@ -14,6 +14,7 @@ pub mod fft;
 pub mod front;
 pub mod indexes;
 pub mod linalg;
+pub mod linear_program;
 pub mod model;
 pub mod objective;
 pub mod pso;

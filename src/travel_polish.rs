@@ -19,16 +19,17 @@
 //! `c·d + a·z`, with `c` its gradient with wheel 1's travel held ([`HeldTravel`]) and `a` its
 //! slope per metre of that travel.
 //!
-//! The linear programs are solved by `microlp`, a simplex in plain `f64` arithmetic, so the
+//! The linear programs are solved by [`crate::linear_program`], a dense simplex in plain
+//! `f64` arithmetic with a cap on its pivots, so every step ends within a known time and the
 //! bits are the same natively and in wasm.
 
 use crate::error::InputError;
 use crate::indexes::{Constraints, Indexes};
+use crate::linear_program::LinearProgram;
 use crate::objective::Goal;
 use crate::pso::{better, Bounds, Candidate};
 use crate::response::steady::Peak;
 use crate::vehicle::{Side, Vehicle};
-use microlp::{ComparisonOp, OptimizationDirection, Problem};
 use serde::{Deserialize, Serialize};
 
 /// Forward-difference step of each variable, as a share of its range.
@@ -395,24 +396,30 @@ impl TravelPolish {
                 .filter(|p| p.wheel == w)
                 .max_by(|a, b| a.height_m.total_cmp(&b.height_m))
         };
-        let objective = tallest(0)?;
-        let mut lp = Problem::new(OptimizationDirection::Minimize);
-        let step: Vec<_> = (0..n)
+        // The model needs a peak of wheel 1 to minimise.
+        tallest(0)?;
+        // The program starts at the centre (d = 0), which every row allows: `z` at the
+        // tallest of wheel 1's modelled peaks and each slack at its bound's excess.
+        let mut lp = LinearProgram::new();
+        let mut start = Vec::new();
+        let step: Vec<usize> = (0..n)
             .map(|j| {
                 let range = self.bounds.hi[j] - self.bounds.lo[j];
                 let x = centre.position[j];
                 let lo = ((self.bounds.lo[j] - x) / range).max(-self.radius);
                 let hi = ((self.bounds.hi[j] - x) / range).min(self.radius);
-                lp.add_var(0.0, (lo.min(0.0), hi.max(0.0)))
+                start.push(0.0);
+                lp.add_variable(0.0, lo.min(0.0), hi.max(0.0))
             })
             .collect();
         // PI2's model is a travel, never below 0; a fused objective's may be.
         let plain = centre.held_gradient.iter().all(|&c| c == 0.0);
-        let z = lp.add_var(
+        let z = lp.add_variable(
             1.0,
-            (if plain { 0.0 } else { f64::NEG_INFINITY }, f64::INFINITY),
+            if plain { 0.0 } else { f64::NEG_INFINITY },
+            f64::INFINITY,
         );
-        let row = |g: &[f64], scale: f64| -> Vec<(microlp::Variable, f64)> {
+        let row = |g: &[f64], scale: f64| -> Vec<(usize, f64)> {
             step.iter()
                 .zip(g)
                 .map(|(&v, &gj)| (v, scale * gj))
@@ -421,7 +428,7 @@ impl TravelPolish {
         // The model's merit at the centre, term by term as the program counts it: the
         // objective as `a · (wheel 1's tallest peak) + c · d` (a = 1, c = 0 for PI2).
         let a = centre.per_travel;
-        let mut at_centre = a * objective.height_m;
+        let mut z_start = if plain { 0.0 } else { f64::NEG_INFINITY };
         for p in pieces.iter().filter(|p| p.wheel == 0) {
             let g: Vec<f64> = p
                 .gradient
@@ -431,9 +438,11 @@ impl TravelPolish {
                 .collect();
             let mut e = row(&g, 1.0);
             e.push((z, -1.0));
-            lp.add_constraint(e, ComparisonOp::Le, -a * p.height_m);
-            at_centre = at_centre.max(a * p.height_m);
+            lp.add_row(e, -a * p.height_m);
+            z_start = z_start.max(a * p.height_m);
         }
+        start.push(z_start);
+        let mut at_centre = z_start;
         for w in 0..wheels {
             let front = self.rule.bounded_by[w].and_then(tallest);
             let own: Vec<&Piece> = pieces.iter().filter(|p| p.wheel == w).collect();
@@ -449,7 +458,7 @@ impl TravelPolish {
                     .map(|limit| ((1.0 - RULE_MARGIN) * limit, None)),
             ];
             for (bound, moving) in limits.into_iter().flatten() {
-                let s = lp.add_var(self.penalty, (0.0, f64::INFINITY));
+                let s = lp.add_variable(self.penalty, 0.0, f64::INFINITY);
                 let mut excess = 0.0f64;
                 for p in &own {
                     let g: Vec<f64> = match moving {
@@ -458,15 +467,18 @@ impl TravelPolish {
                     };
                     let mut e = row(&g, 1.0);
                     e.push((s, -1.0));
-                    lp.add_constraint(e, ComparisonOp::Le, bound - p.height_m);
+                    lp.add_row(e, bound - p.height_m);
                     excess = excess.max(p.height_m - bound);
                 }
-                at_centre += self.penalty * excess.max(0.0);
+                start.push(excess);
+                at_centre += self.penalty * excess;
             }
         }
-        let solution = lp.solve().ok()?;
-        let d: Vec<f64> = step.iter().map(|&v| solution[v]).collect();
-        let gain = at_centre - solution.objective();
+        // A program the simplex cannot finish within its pivot cap gives no step, and the
+        // polish ends there: bounded, at the best point it has rated.
+        let solution = lp.minimise_from(&start).ok()?;
+        let d: Vec<f64> = step.iter().map(|&v| solution.x[v]).collect();
+        let gain = at_centre - solution.objective;
         (gain.is_finite() && d.iter().all(|x| x.is_finite())).then_some((d, gain))
     }
 }
