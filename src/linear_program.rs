@@ -82,6 +82,11 @@ impl LinearProgram {
         self.cost.len() - 1
     }
 
+    /// Sets variable `j`'s cost.
+    pub fn set_cost(&mut self, j: usize, cost: f64) {
+        self.cost[j] = cost;
+    }
+
     /// Adds the row `Σ a_j x_j ≤ rhs` from its terms `(j, a_j)`.
     pub fn add_row(&mut self, terms: Vec<(usize, f64)>, rhs: f64) {
         self.rows.push((terms, rhs));

@@ -206,6 +206,27 @@ impl Goal {
             Goal::Fused { weights, e0, extra } => fused_with_extra(weights, e0, extra, ix),
         }
     }
+
+    /// A fused goal as the Euclidean norm it is: `U = |(t, q · (PI2 − e0_2))|`, with `t` the
+    /// terms `√w_k · D_k` of every index but PI2 (PI1, PI3, PI4, PI5, then the extras, in
+    /// that order) and `q = √w_2 / e0_2` per metre. Gives `(t, q, e0_2)`; `None` for any
+    /// other goal.
+    pub fn fused_terms(&self, ix: &Indexes) -> Option<(Vec<f64>, f64, f64)> {
+        let Goal::Fused { weights, e0, extra } = self else {
+            return None;
+        };
+        let term = |w: f64, value: f64, e0: f64| w.sqrt() * (value - e0) / e0;
+        let terms = [0, 2, 3, 4]
+            .iter()
+            .map(|&j| term(weights[j], ix.pi[j], e0[j]))
+            .chain(
+                extra
+                    .iter()
+                    .map(|t| term(t.weight, ix.extra(t.index), t.e0)),
+            )
+            .collect();
+        Some((terms, weights[1].sqrt() / e0[1], e0[1]))
+    }
 }
 
 /// U with the extra indexes' terms: `sqrt(Σ_j w_j D_j² + Σ_k w_k D_k²)`. Without extras,

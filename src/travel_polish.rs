@@ -15,9 +15,10 @@
 //! side's front wheel's tallest (and under the travel limit, if any) up to a slack that costs
 //! `pso::TRAVEL_PENALTY` per metre, the exact penalty of the minimax. The step is taken when the
 //! rated point ranks better than the centre; the trust region grows when the linear model
-//! predicted the gain well and shrinks when it did not. A fused objective is modelled as
-//! `c·d + a·z`, with `c` its gradient with wheel 1's travel held ([`HeldTravel`]) and `a` its
-//! slope per metre of that travel.
+//! predicted the gain well and shrinks when it did not. A fused objective U is the norm of its
+//! terms `√w_j · D_j` ([`FusedTerms`]): each term but PI2's is linearised in the step and
+//! PI2's is taken at `z`, and the norm of those affine terms (convex, with the curvature of a
+//! Gauss–Newton model) is minimised over the same rows by cutting planes.
 //!
 //! The linear programs are solved by [`crate::linear_program`], a dense simplex in plain
 //! `f64` arithmetic with a cap on its pivots, so every step ends within a known time and the
@@ -44,6 +45,11 @@ const RULE_MARGIN: f64 = 1e-4;
 
 /// The trust region grows up to this many times the first step.
 const MOST_GROWTH: f64 = 4.0;
+
+/// The norm model's cutting planes stop once the best answer's model value is within this
+/// share of the predicted gain of the planes' lower bound, or after `MOST_CUTS` planes.
+const CUT_GAP: f64 = 0.05;
+const MOST_CUTS: usize = 16;
 
 /// Which travels the polish minimises and bounds, from the vehicle and the constraints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -91,39 +97,83 @@ struct Centre {
     /// `value + penalty · violation`, what the linear model predicts.
     merit: f64,
     pieces: Vec<Piece>,
-    /// The objective's gradient per unit step of each variable (in its range) with wheel 1's
-    /// largest travel held; zero for PI2 itself.
-    held_gradient: Vec<f64>,
-    /// The objective's change per metre of wheel 1's largest travel; 1 for PI2 itself.
-    per_travel: f64,
+    /// A fused objective as the norm of its terms, linearised term by term; none for PI2.
+    norm: Option<NormModel>,
 }
 
-/// How a fused objective depends on the allocation besides wheel 1's largest travel, at the
-/// rated point: its value at each difference point with that travel held at the rated
-/// point's, and its change per metre of that travel.
-#[derive(Debug, Clone, PartialEq)]
-pub struct HeldTravel {
-    pub values: Vec<f64>,
-    pub per_travel: f64,
+/// `U(d, z) ≈ |(t + T·d, q · max(z − e0_2, 0))|`: a fused objective's terms other than
+/// PI2's, each linearised in the step `d`, and PI2's term in the modelled travel `z`. The
+/// norm of affine terms is convex, so cutting planes find its minimum over the program's
+/// rows (a Gauss–Newton model: its curvature comes from the terms' gradients alone).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct NormModel {
+    terms: Vec<f64>,
+    /// Per term, its gradient per unit step of each variable (in its range).
+    gradient: Vec<Vec<f64>>,
+    /// `√w_2 / e0_2`, per metre.
+    per_metre: f64,
+    e0_m: f64,
 }
 
-impl HeldTravel {
-    /// How a fused `goal` moves with wheel 1's largest travel held at `centre`'s: its value
-    /// at each perturbed point with PI2 set to the centre's, and its slope per metre of PI2
-    /// (by a forward difference of 10⁻⁷ of PI2). `None` for any other goal.
-    pub fn of(goal: &Goal, centre: &Indexes, perturbed: &[Indexes]) -> Option<HeldTravel> {
-        if !matches!(goal, Goal::Fused { .. }) {
-            return None;
+impl NormModel {
+    /// The model at step `d` and travel `z` (m), and its gradient in `d` and in `z`.
+    fn at(&self, d: &[f64], z: f64) -> (f64, Vec<f64>, f64) {
+        let moved: Vec<f64> = self
+            .terms
+            .iter()
+            .zip(&self.gradient)
+            .map(|(t, g)| t + g.iter().zip(d).map(|(g, d)| g * d).sum::<f64>())
+            .collect();
+        let travel = self.per_metre * (z - self.e0_m).max(0.0);
+        let value = (moved.iter().map(|m| m * m).sum::<f64>() + travel * travel).sqrt();
+        if value == 0.0 {
+            return (0.0, vec![0.0; d.len()], 0.0);
         }
-        let held = |ix: &Indexes, pi2: f64| {
-            let mut pi = ix.pi;
-            pi[1] = pi2;
-            goal.value(&Indexes { pi, ..ix.clone() })
-        };
-        let step = 1e-7 * centre.pi[1].abs().max(f64::MIN_POSITIVE);
-        Some(HeldTravel {
-            values: perturbed.iter().map(|ix| held(ix, centre.pi[1])).collect(),
-            per_travel: (held(centre, centre.pi[1] + step) - goal.value(centre)) / step,
+        let by_d = (0..d.len())
+            .map(|j| {
+                moved
+                    .iter()
+                    .zip(&self.gradient)
+                    .map(|(m, g)| m * g[j])
+                    .sum::<f64>()
+                    / value
+            })
+            .collect();
+        (value, by_d, self.per_metre * travel / value)
+    }
+
+    fn is_finite(&self) -> bool {
+        self.per_metre.is_finite()
+            && self.e0_m.is_finite()
+            && self.terms.iter().all(|t| t.is_finite())
+            && self.gradient.iter().flatten().all(|g| g.is_finite())
+    }
+}
+
+/// A fused objective's terms ([`Goal::fused_terms`]) at the rated point and at each
+/// difference point, from which the polish linearises each term.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FusedTerms {
+    pub terms: Vec<f64>,
+    pub perturbed_terms: Vec<Vec<f64>>,
+    /// `√w_2 / e0_2` (per metre) and `e0_2` (m).
+    pub travel_per_metre: f64,
+    pub travel_e0_m: f64,
+}
+
+impl FusedTerms {
+    /// A fused `goal`'s terms at `centre` and at each `perturbed` point; `None` for any
+    /// other goal.
+    pub fn of(goal: &Goal, centre: &Indexes, perturbed: &[Indexes]) -> Option<FusedTerms> {
+        let (terms, travel_per_metre, travel_e0_m) = goal.fused_terms(centre)?;
+        Some(FusedTerms {
+            terms,
+            perturbed_terms: perturbed
+                .iter()
+                .map(|ix| goal.fused_terms(ix).map_or_else(Vec::new, |t| t.0))
+                .collect(),
+            travel_per_metre,
+            travel_e0_m,
         })
     }
 }
@@ -259,8 +309,10 @@ impl TravelPolish {
                 .all(|x| x.len() == n && x.iter().all(|v| v.is_finite()))
             && self.centre.as_ref().is_none_or(|c| {
                 c.position.len() == n
-                    && c.held_gradient.len() == n
                     && c.pieces.iter().all(|p| p.gradient.len() == n)
+                    && c.norm.as_ref().is_none_or(|m| {
+                        m.gradient.len() == m.terms.len() && m.gradient.iter().all(|g| g.len() == n)
+                    })
             })
     }
 
@@ -278,7 +330,7 @@ impl TravelPolish {
         ranked: (f64, f64),
         peaks: &[Peak],
         travel_m: &[Vec<f64>],
-        held: Option<&HeldTravel>,
+        held: Option<&FusedTerms>,
     ) -> Result<(), InputError> {
         if self.done {
             return Ok(());
@@ -286,7 +338,10 @@ impl TravelPolish {
         let n = self.bounds.dimension();
         if travel_m.len() != n
             || travel_m.iter().any(|t| t.len() != peaks.len())
-            || held.is_some_and(|h| h.values.len() != n)
+            || held.is_some_and(|h| {
+                h.perturbed_terms.len() != n
+                    || h.perturbed_terms.iter().any(|t| t.len() != h.terms.len())
+            })
         {
             return Err(InputError::new(
                 "job",
@@ -315,26 +370,34 @@ impl TravelPolish {
                 }
             })
             .collect();
-        let held_gradient: Vec<f64> = (0..n)
-            .map(|j| {
-                held.map_or(0.0, |h| {
-                    let range = self.bounds.hi[j] - self.bounds.lo[j];
-                    (h.values[j] - raw.0) / self.difference_step(&x, j) * range
+        let norm = held.map(|h| NormModel {
+            gradient: h
+                .terms
+                .iter()
+                .enumerate()
+                .map(|(k, t)| {
+                    (0..n)
+                        .map(|j| {
+                            let range = self.bounds.hi[j] - self.bounds.lo[j];
+                            (h.perturbed_terms[j][k] - t) / self.difference_step(&x, j) * range
+                        })
+                        .collect()
                 })
-            })
-            .collect();
+                .collect(),
+            terms: h.terms.clone(),
+            per_metre: h.travel_per_metre,
+            e0_m: h.travel_e0_m,
+        });
         let rated = Centre {
             position: x,
             ranked,
             merit: raw.0 + self.penalty * raw.1.max(0.0),
             pieces,
-            per_travel: held.map_or(1.0, |h| h.per_travel),
-            held_gradient,
+            norm,
         };
         let finite = rated.merit.is_finite()
             && rated.pieces.iter().all(|p| p.is_finite())
-            && rated.per_travel.is_finite()
-            && rated.held_gradient.iter().all(|g| g.is_finite());
+            && rated.norm.as_ref().is_none_or(NormModel::is_finite);
         match &self.centre {
             None if finite => self.centre = Some(rated),
             None => {
@@ -384,9 +447,90 @@ impl TravelPolish {
         Ok(())
     }
 
-    /// The linear program at `centre` within the present radius: the step (in units of each
-    /// range) and the merit the model predicts it to gain; `None` if it has no solution.
+    /// The model's best step at `centre` within the present radius (in units of each
+    /// range) and the merit it predicts that step to gain; `None` if it has no solution.
     fn model_step(&self, centre: &Centre) -> Option<(Vec<f64>, f64)> {
+        match &centre.norm {
+            Some(norm) => self.norm_step(centre, norm),
+            None => self.minimax_step(centre),
+        }
+    }
+
+    /// PI2's model: the linear program of the minimax, `z` above wheel 1's linearised peaks.
+    fn minimax_step(&self, centre: &Centre) -> Option<(Vec<f64>, f64)> {
+        let p = self.program(centre)?;
+        let solution = p.lp.minimise_from(&p.start).ok()?;
+        let d: Vec<f64> = p.step.iter().map(|&v| solution.x[v]).collect();
+        let gain = p.at_centre - solution.objective;
+        (gain.is_finite() && d.iter().all(|x| x.is_finite())).then_some((d, gain))
+    }
+
+    /// The norm model of a fused objective minimised over the program's rows by Kelley's
+    /// cutting planes: `z` is wheel 1's modelled travel, `u` lies above a tangent plane of
+    /// the model at each point tried so far, and each solve adds the plane at its answer,
+    /// until the answer's model value is within `CUT_GAP` of the gain of the solve's
+    /// lower bound, or after `MOST_CUTS` planes. The best answer by its model value wins.
+    fn norm_step(&self, centre: &Centre, norm: &NormModel) -> Option<(Vec<f64>, f64)> {
+        let n = self.bounds.dimension();
+        let zeros = vec![0.0; n];
+        let mut p = self.program(centre)?;
+        let z_start = p.start[p.z];
+        let penalty_start = p.at_centre - z_start;
+        let at_centre = norm.at(&zeros, z_start).0 + penalty_start;
+        let u = p.lp.add_variable(1.0, f64::NEG_INFINITY, f64::INFINITY);
+        // The program's own cost on `z` is replaced by the planes': `u` is the model.
+        p.lp.set_cost(p.z, 0.0);
+        let mut tried: (Vec<f64>, f64) = (zeros.clone(), z_start);
+        let mut best: Option<(Vec<f64>, f64)> = None;
+        let mut planes: Vec<(Vec<f64>, f64, f64)> = Vec::new();
+        for _ in 0..MOST_CUTS {
+            let (value, by_d, by_z) = norm.at(&tried.0, tried.1);
+            let offset =
+                value - by_d.iter().zip(&tried.0).map(|(g, d)| g * d).sum::<f64>() - by_z * tried.1;
+            let mut row: Vec<(usize, f64)> = p.step.iter().copied().zip(by_d.clone()).collect();
+            row.push((p.z, by_z));
+            row.push((u, -1.0));
+            p.lp.add_row(row, -offset);
+            planes.push((by_d, by_z, offset));
+            let mut start = p.start.clone();
+            start.push(
+                planes
+                    .iter()
+                    .map(|(_, by_z, offset)| by_z * z_start + offset)
+                    .fold(f64::NEG_INFINITY, f64::max),
+            );
+            let solution = p.lp.minimise_from(&start).ok()?;
+            let d: Vec<f64> = p.step.iter().map(|&v| solution.x[v]).collect();
+            // Wheel 1's modelled travel at `d`: the tallest linearised peak.
+            let travel = centre
+                .pieces
+                .iter()
+                .filter(|q| q.wheel == 0)
+                .map(|q| q.height_m + q.gradient.iter().zip(&d).map(|(g, d)| g * d).sum::<f64>())
+                .fold(0.0f64, f64::max);
+            let slack_cost = solution.objective - solution.x[u];
+            let merit = norm.at(&d, travel).0 + slack_cost;
+            if !merit.is_finite() || d.iter().any(|x| !x.is_finite()) {
+                return None;
+            }
+            let lower = solution.objective;
+            if best.as_ref().is_none_or(|b| merit < b.1) {
+                best = Some((d.clone(), merit));
+            }
+            let best_merit = best.as_ref().map_or(merit, |b| b.1);
+            if best_merit - lower <= CUT_GAP * (at_centre - lower).max(0.0) {
+                break;
+            }
+            tried = (d, travel);
+        }
+        best.map(|(d, merit)| (d, at_centre - merit))
+    }
+
+    /// The rows every model shares, started at the centre (d = 0), which every row allows:
+    /// the step inside the box and the trust region; `z ≥ 0` above each of wheel 1's
+    /// linearised peaks (at the tallest), at a cost of 1 per metre; and each other wheel's
+    /// bounds, each with a slack at its bound's excess.
+    fn program(&self, centre: &Centre) -> Option<Program> {
         let n = self.bounds.dimension();
         let pieces = &centre.pieces;
         let wheels = self.rule.bounded_by.len();
@@ -398,8 +542,6 @@ impl TravelPolish {
         };
         // The model needs a peak of wheel 1 to minimise.
         tallest(0)?;
-        // The program starts at the centre (d = 0), which every row allows: `z` at the
-        // tallest of wheel 1's modelled peaks and each slack at its bound's excess.
         let mut lp = LinearProgram::new();
         let mut start = Vec::new();
         let step: Vec<usize> = (0..n)
@@ -412,34 +554,16 @@ impl TravelPolish {
                 lp.add_variable(0.0, lo.min(0.0), hi.max(0.0))
             })
             .collect();
-        // PI2's model is a travel, never below 0; a fused objective's may be.
-        let plain = centre.held_gradient.iter().all(|&c| c == 0.0);
-        let z = lp.add_variable(
-            1.0,
-            if plain { 0.0 } else { f64::NEG_INFINITY },
-            f64::INFINITY,
-        );
-        let row = |g: &[f64], scale: f64| -> Vec<(usize, f64)> {
-            step.iter()
-                .zip(g)
-                .map(|(&v, &gj)| (v, scale * gj))
-                .collect()
+        let z = lp.add_variable(1.0, 0.0, f64::INFINITY);
+        let row = |g: &[f64]| -> Vec<(usize, f64)> {
+            step.iter().copied().zip(g.iter().copied()).collect()
         };
-        // The model's merit at the centre, term by term as the program counts it: the
-        // objective as `a · (wheel 1's tallest peak) + c · d` (a = 1, c = 0 for PI2).
-        let a = centre.per_travel;
-        let mut z_start = if plain { 0.0 } else { f64::NEG_INFINITY };
+        let mut z_start = 0.0f64;
         for p in pieces.iter().filter(|p| p.wheel == 0) {
-            let g: Vec<f64> = p
-                .gradient
-                .iter()
-                .zip(&centre.held_gradient)
-                .map(|(gp, c)| a * gp + c)
-                .collect();
-            let mut e = row(&g, 1.0);
+            let mut e = row(&p.gradient);
             e.push((z, -1.0));
-            lp.add_row(e, -a * p.height_m);
-            z_start = z_start.max(a * p.height_m);
+            lp.add_row(e, -p.height_m);
+            z_start = z_start.max(p.height_m);
         }
         start.push(z_start);
         let mut at_centre = z_start;
@@ -465,7 +589,7 @@ impl TravelPolish {
                         Some(fg) => p.gradient.iter().zip(fg).map(|(a, b)| a - b).collect(),
                         None => p.gradient.clone(),
                     };
-                    let mut e = row(&g, 1.0);
+                    let mut e = row(&g);
                     e.push((s, -1.0));
                     lp.add_row(e, bound - p.height_m);
                     excess = excess.max(p.height_m - bound);
@@ -476,15 +600,95 @@ impl TravelPolish {
         }
         // A program the simplex cannot finish within its pivot cap gives no step, and the
         // polish ends there: bounded, at the best point it has rated.
-        let solution = lp.minimise_from(&start).ok()?;
-        let d: Vec<f64> = step.iter().map(|&v| solution.x[v]).collect();
-        let gain = at_centre - solution.objective;
-        (gain.is_finite() && d.iter().all(|x| x.is_finite())).then_some((d, gain))
+        Some(Program {
+            lp,
+            start,
+            step,
+            z,
+            at_centre,
+        })
     }
+}
+
+/// A model's linear program with its start at the centre: the step's variables, `z`, and
+/// the merit the program counts at the start.
+struct Program {
+    lp: LinearProgram,
+    start: Vec<f64>,
+    step: Vec<usize>,
+    z: usize,
+    at_centre: f64,
 }
 
 impl Piece {
     fn is_finite(&self) -> bool {
         self.height_m.is_finite() && self.gradient.iter().all(|g| g.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A polish of 2 variables on the unit box, centred at (0.5, 0.5) with a trust region
+    /// of ± `radius`, and a centre whose norm model is `|(t + T·d, max(h + g·d − e0, 0))|`
+    /// (q = 1 per metre) with one peak of wheel 1 and no other wheel.
+    fn norm_case(radius: f64, t: Vec<f64>, big_t: Vec<Vec<f64>>, peak: (f64, Vec<f64>)) -> f64 {
+        let bounds = Bounds::new(vec![0.0; 2], vec![1.0; 2]).unwrap();
+        let rule = TravelRule {
+            bounded_by: vec![None],
+            travel_limit_m: None,
+        };
+        let start = Candidate {
+            position: vec![0.5; 2],
+            value: 0.0,
+            violation: 0.0,
+        };
+        let mut polish = TravelPolish::new(bounds, rule, 2.0, start, radius, 1e-4, 1000).unwrap();
+        polish.radius = radius;
+        let centre = Centre {
+            position: vec![0.5; 2],
+            ranked: (0.0, 0.0),
+            merit: 0.0,
+            pieces: vec![Piece {
+                wheel: 0,
+                height_m: peak.0,
+                gradient: peak.1,
+            }],
+            norm: Some(NormModel {
+                terms: t,
+                gradient: big_t,
+                per_metre: 1.0,
+                e0_m: 1.0,
+            }),
+        };
+        let norm = centre.norm.clone().unwrap();
+        polish.norm_step(&centre, &norm).unwrap().1
+    }
+
+    /// The cutting planes find the norm model's minimum over the trust region to within
+    /// `CUT_GAP` of the gain: where it is 0 inside the region (the gain is the model at the
+    /// centre, √(0.3² + 0.1²)), and where the region holds the step to half of it (a norm
+    /// of identity-mapped terms at (0.6, 0.8) with a region of ± 0.5: the nearest point of
+    /// the square to −t is (−0.5, −0.5), leaving |(0.1, 0.3)|).
+    #[test]
+    fn the_norm_model_is_minimised_over_the_trust_region() {
+        let gain = norm_case(0.5, vec![0.3], vec![vec![1.0, 0.0]], (1.1, vec![0.0, -1.0]));
+        let best = 0.1f64.hypot(0.3);
+        assert!(
+            gain <= best + 1e-12 && gain >= (1.0 - CUT_GAP) * best,
+            "{gain}"
+        );
+        let gain = norm_case(
+            0.5,
+            vec![0.6, 0.8],
+            vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            (0.5, vec![0.0, 0.0]),
+        );
+        let best = 1.0 - 0.1f64.hypot(0.3);
+        assert!(
+            gain <= best + 1e-12 && gain >= (1.0 - CUT_GAP) * best,
+            "{gain}"
+        );
     }
 }

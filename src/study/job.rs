@@ -7,7 +7,7 @@ use crate::objective::Goal;
 use crate::pso::penalised;
 use crate::response::{Conditions, Evaluator};
 use crate::setup::Setup;
-use crate::travel_polish::{HeldTravel, TravelPolish};
+use crate::travel_polish::{FusedTerms, TravelPolish};
 use crate::vehicle::Allocation;
 use serde::{Deserialize, Serialize};
 
@@ -261,7 +261,7 @@ fn polish_steps(
         let perturbed: Vec<Allocation> = allocations.collect();
         let l = ev.linearise(&allocation, &perturbed, fused)?;
         let raw = (goal.value(&l.indexes), l.indexes.violation);
-        let held = HeldTravel::of(goal, &l.indexes, &l.perturbed_indexes);
+        let held = FusedTerms::of(goal, &l.indexes, &l.perturbed_indexes);
         polish.tell(
             raw,
             penalised(raw, penalty),
