@@ -10,7 +10,9 @@ use trackride::objective::{fused, normalise, Design, Mode, Weights, PAPER_EXPERT
 use trackride::pso::SearchMethod;
 use trackride::response::Evaluator;
 use trackride::setup::Setup;
-use trackride::study::{run_serial, Continuation, RunName, StudyReport, Table3};
+use trackride::study::{
+    run_serial, Continuation, JobRunner, Phase, RunName, StudyDriver, StudyReport, Table3,
+};
 use trackride::vehicle::Vehicle;
 
 #[macro_use]
@@ -390,6 +392,41 @@ case! {
             let e = bad.validate().expect_err("refused");
             assert_eq!(e.field, "search.length", "{e}");
         }
+    }
+}
+
+case! {
+    /// The budget a study leaves goes on polishing the fused optima: pumped by hand, the
+    /// study passes through the continuation, each fused optimum ends no worse than it was
+    /// when the continuation began and the best restart's polish spent more, and the whole
+    /// study stays within its budget.
+    fn the_budget_left_polishes_the_fused_optima_further() {
+        let s = cheap_uniform_setup();
+        let mut driver = StudyDriver::new(&s).unwrap();
+        let mut runner = JobRunner::new();
+        let mut continued = false;
+        while !driver.is_finished() {
+            continued |= driver.progress().phase == Phase::Continued;
+            let jobs = driver.next_jobs(s.pso.particles);
+            assert!(!jobs.is_empty(), "the study stalled");
+            for job in jobs {
+                let out = runner.run(&s, &job).unwrap();
+                driver.complete(job.id, out).unwrap();
+            }
+        }
+        assert!(continued, "this study leaves budget for the continuation");
+        let r = driver.report();
+        for o in [r.equal.as_ref().unwrap(), r.expert.as_ref().unwrap()] {
+            let c = o.certificate.as_ref().unwrap();
+            let from = c.continued_from.expect("a continued fused optimum says so");
+            assert!(o.value <= from, "{} came back worse: {} > {from}", o.name.as_str(), o.value);
+            assert_eq!(c.best, o.value);
+        }
+        for o in r.singles.iter().flatten() {
+            assert_eq!(o.certificate.as_ref().unwrap().continued_from, None);
+        }
+        let total: usize = r.singles.iter().flatten().chain(r.equal.iter()).chain(r.expert.iter()).map(|o| o.evaluations).sum();
+        assert!(total <= s.search.budget_evaluations, "spent {total} of {}", s.search.budget_evaluations);
     }
 }
 

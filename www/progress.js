@@ -29,6 +29,7 @@ export const PHASE_TEXT = {
   fused: "fused searches",
   repair: "self-check: re-running single searches a fused optimum beat",
   refused: "fused searches against the corrected e0",
+  continued: "fused optima polished further with the budget left",
   finish: "response histories and sweep",
   done: "done",
   cancelled: "cancelled",

@@ -61,7 +61,9 @@ export function certWarning(c) {
 /** The polish's share of a certificate, in words. */
 function polishText(c) {
   if (c.polish_evaluations === 0) return "no polish";
-  return c.polish_improved ? `improved −${fmtFixed(c.polish_gain_percent, 3)} %` : "no gain";
+  const gain = c.polish_improved ? `improved −${fmtFixed(c.polish_gain_percent, 3)} %` : "no gain";
+  // A fused optimum the study polished further with the budget it left (docs/MODEL.md §7).
+  return c.continued_from == null ? gain : `${gain}, continued with the budget left from ${fmtFixed(c.continued_from, 5)}`;
 }
 
 export class Results {

@@ -468,7 +468,10 @@ pub fn study_text(r: &StudyReport) -> String {
                 format!("improved {:.3}%", c.polish_gain_percent)
             } else {
                 "no gain".to_string()
-            },
+            } + &c
+                .continued_from
+                .map(|v| format!(", continued with the budget left from {v:.5}"))
+                .unwrap_or_default(),
             warn
         );
     }

@@ -70,6 +70,8 @@ pub enum Phase {
     Fused,
     Repair,
     Refused,
+    /// The best restart of each fused search polishes on with the budget the study left.
+    Continued,
     Finish,
     Done,
     Cancelled,
@@ -133,6 +135,9 @@ struct Branch {
     rated: usize,
     /// The travel polish job's answer, until `tell` takes it.
     polished: Option<PolishSteps>,
+    /// The history of the polish a continuation replaced, and the best value then.
+    polish_history_before: Vec<f64>,
+    continued_from: Option<f64>,
 }
 
 impl Branch {
@@ -145,6 +150,7 @@ impl Branch {
 
     fn history(&self) -> Vec<f64> {
         let mut h = self.swarm.history().to_vec();
+        h.extend_from_slice(&self.polish_history_before);
         if let Some(p) = &self.polish {
             h.extend_from_slice(p.history());
         }
@@ -174,6 +180,13 @@ impl Run {
             }
         }
         out
+    }
+
+    fn best_branch_index(&self) -> Option<usize> {
+        let best = self.best()?;
+        self.branches
+            .iter()
+            .position(|b| b.best.as_ref().is_some_and(|x| std::ptr::eq(x, best)))
     }
 
     fn best_branch(&self) -> Option<&Branch> {
@@ -277,6 +290,42 @@ fn lexicographic(a: &[f64], b: &[f64]) -> std::cmp::Ordering {
 
 /// How one search spends what it may: restarts, particles and generation cap per restart,
 /// and polish budget per restart.
+/// What a search's polish needs besides its start and cap: the box, the travel polish's
+/// rule and penalty (none: the pattern search), and the steps.
+struct PolishMaker {
+    bounds: crate::pso::Bounds,
+    travel: Option<(TravelRule, f64)>,
+    initial_step: f64,
+    min_step: f64,
+}
+
+impl PolishMaker {
+    fn make(&self, start: Candidate, cap: usize) -> Result<Polish, InputError> {
+        Ok(match &self.travel {
+            Some((rule, penalty)) => Polish::Travel(Box::new(TravelPolish::new(
+                self.bounds.clone(),
+                rule.clone(),
+                *penalty,
+                start,
+                self.initial_step,
+                self.min_step,
+                cap,
+            )?)),
+            None => Polish::Pattern(Box::new(PatternSearch::new(
+                self.bounds.clone(),
+                start,
+                self.initial_step,
+                self.min_step,
+                cap,
+            )?)),
+        })
+    }
+}
+
+/// A continuation of the fused polishes (`Phase::Continued`) needs the budget for this many
+/// travel polish steps of each, or it is not worth its jobs.
+const CONTINUATION_STEPS: usize = 4;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct RunPlan {
     restarts: usize,
@@ -546,6 +595,8 @@ fn new_branch(swarm: Swarm, polish_cap: usize) -> Branch {
         polish_evaluations: 0,
         rated: 0,
         polished: None,
+        polish_history_before: Vec::new(),
+        continued_from: None,
     }
 }
 
@@ -594,6 +645,8 @@ pub struct StudyDriver {
     /// The study's evaluator (without a duty cycle): a search's jobs rate only the objective
     /// (a wheel's `max_disp` may be a bound), so each optimum is rated again in full here.
     evaluator: Option<Evaluator>,
+    /// The same on a duty cycle.
+    duty_evaluator: Option<DutyEvaluator>,
     weights: [WeightVector; 2],
     repairs: Vec<Repair>,
     check_passed: Option<bool>,
@@ -626,9 +679,16 @@ impl StudyDriver {
         };
         let base_alloc = setup.design.baseline(&setup.vehicle);
         let mut evaluator = None;
+        let mut duty_evaluator = None;
         let bi = match &setup.duty {
             Some(duty) => {
-                DutyEvaluator::new(&setup.vehicle, &setup.conditions, duty, &setup.constraints)?
+                duty_evaluator
+                    .insert(DutyEvaluator::new(
+                        &setup.vehicle,
+                        &setup.conditions,
+                        duty,
+                        &setup.constraints,
+                    )?)
                     .evaluate(&base_alloc)?
                     .overall
             }
@@ -721,6 +781,7 @@ impl StudyDriver {
             extras,
             baseline_ix: bi,
             evaluator,
+            duty_evaluator,
             weights,
             repairs: Vec::new(),
             check_passed: None,
@@ -1199,12 +1260,8 @@ impl StudyDriver {
         Ok((goal, br))
     }
 
-    fn tell(&mut self, r: usize, b: usize) -> Result<(), InputError> {
-        let (lo_step, min_step) = (
-            self.setup.search.polish_initial_step,
-            self.setup.search.polish_min_step,
-        );
-        let bounds = self.setup.design.bounds(&self.setup.vehicle);
+    /// How search `r` polishes a restart's best.
+    fn polish_maker(&self, r: usize) -> PolishMaker {
         // PI2 is polished over its travel peaks (src/travel_polish.rs), except on a duty
         // cycle of several conditions, whose PI2 is the worst condition's or a mean: there
         // the pattern search stays. One condition is the mission, bit for bit.
@@ -1221,6 +1278,55 @@ impl StudyDriver {
                 .as_ref()
                 .is_none_or(|d| d.conditions.len() == 1))
         .then(|| TravelRule::new(&self.setup.vehicle, &self.setup.constraints));
+        PolishMaker {
+            bounds: self.setup.design.bounds(&self.setup.vehicle),
+            travel: travel_rule.map(|rule| (rule, travel_goal.unwrap_or(TRAVEL_PENALTY))),
+            initial_step: self.setup.search.polish_initial_step,
+            min_step: self.setup.search.polish_min_step,
+        }
+    }
+
+    /// Continues the best restart of each fused search with a fresh polish from its best,
+    /// each capped by half the budget the study has left (robust search only; the polish
+    /// never accepts a worse point, so no optimum can come back worse). Whether any goes on.
+    fn continue_fused(&mut self) -> Result<bool, InputError> {
+        let d = self.setup.design.bounds(&self.setup.vehicle).dimension();
+        let Some(allowance) = self.share_of_budget(0, 2) else {
+            return Ok(false);
+        };
+        if allowance < CONTINUATION_STEPS * (1 + d) {
+            return Ok(false);
+        }
+        let mut any = false;
+        for r in [EQUAL, EXPERT] {
+            let maker = self.polish_maker(r);
+            let run = &mut self.runs[r];
+            let Some(b) = run.best_branch_index() else {
+                continue;
+            };
+            let br = &mut run.branches[b];
+            let (Some((start, _)), Some(old)) = (br.best.clone(), br.polish.as_ref()) else {
+                continue;
+            };
+            let start_value = start.value;
+            let p = maker.make(start, allowance)?;
+            if p.is_done() {
+                continue;
+            }
+            br.polish_history_before.extend_from_slice(old.history());
+            br.continued_from = Some(start_value);
+            br.polish = Some(p);
+            br.polish_cap = br.polish_evaluations.saturating_add(allowance);
+            br.done = false;
+            run.state = RunState::Running;
+            any = true;
+        }
+        Ok(any)
+    }
+
+    fn tell(&mut self, r: usize, b: usize) -> Result<(), InputError> {
+        let maker = self.polish_maker(r);
+        let bounds = maker.bounds.clone();
         let run = &mut self.runs[r];
         // What the swarm and the polish rank by; `br.best` keeps the feasibility rules.
         let penalty = run
@@ -1311,24 +1417,7 @@ impl StudyDriver {
                     };
                     if br.polish_cap > 0 {
                         if let Some(c) = start {
-                            let p = match travel_rule {
-                                Some(rule) => Polish::Travel(Box::new(TravelPolish::new(
-                                    bounds,
-                                    rule,
-                                    travel_goal.unwrap_or(TRAVEL_PENALTY),
-                                    c,
-                                    lo_step,
-                                    min_step,
-                                    br.polish_cap,
-                                )?)),
-                                None => Polish::Pattern(Box::new(PatternSearch::new(
-                                    bounds,
-                                    c,
-                                    lo_step,
-                                    min_step,
-                                    br.polish_cap,
-                                )?)),
-                            };
+                            let p = maker.make(c, br.polish_cap)?;
                             br.done = p.is_done();
                             br.polish = Some(p);
                         }
@@ -1388,7 +1477,9 @@ impl StudyDriver {
                 // Repairs and the two fused searches after them share what is left.
                 let allowance = self.share_of_budget(0, repairs.len() + 2);
                 let least = self.setup.pso.particles;
-                if repairs.is_empty() || allowance.is_some_and(|a| a < least) {
+                if repairs.is_empty() && self.continue_fused()? {
+                    self.phase = Phase::Continued;
+                } else if repairs.is_empty() || allowance.is_some_and(|a| a < least) {
                     self.check_passed = Some(repairs.is_empty());
                     self.phase = Phase::Finish;
                 } else {
@@ -1444,6 +1535,14 @@ impl StudyDriver {
                 }
             }
             Phase::Refused if self.all_done(&[EQUAL, EXPERT]) => {
+                if self.continue_fused()? {
+                    self.phase = Phase::Continued;
+                } else {
+                    self.check_passed = Some(self.find_shortfalls().is_empty());
+                    self.phase = Phase::Finish;
+                }
+            }
+            Phase::Continued if self.all_done(&[EQUAL, EXPERT]) => {
                 self.check_passed = Some(self.find_shortfalls().is_empty());
                 self.phase = Phase::Finish;
             }
@@ -1626,6 +1725,7 @@ impl StudyDriver {
             swarm_best,
             polish_improved: best.value < swarm_best,
             polish_gain_percent: gain,
+            continued_from: run.branches.iter().find_map(|b| b.continued_from),
         })
     }
 
@@ -1636,9 +1736,10 @@ impl StudyDriver {
             .setup
             .design
             .allocation(&self.setup.vehicle, &c.position);
-        let full = match &self.evaluator {
-            Some(ev) => Some(ev.evaluate(&a).ok()?),
-            None => None,
+        let full = match (&self.evaluator, &self.duty_evaluator) {
+            (Some(ev), _) => Some(ev.evaluate(&a).ok()?),
+            (None, Some(duty)) => Some(duty.evaluate(&a).ok()?.overall),
+            (None, None) => None,
         };
         let ix = full.as_ref().unwrap_or(ix);
         let swarm = &run.best_branch()?.swarm;
@@ -1697,7 +1798,7 @@ impl StudyDriver {
         let base_alloc = self.setup.design.baseline(&self.setup.vehicle);
         let singles_final = matches!(
             self.phase,
-            Phase::Fused | Phase::Refused | Phase::Finish | Phase::Done
+            Phase::Fused | Phase::Refused | Phase::Continued | Phase::Finish | Phase::Done
         ) || (self.phase == Phase::Cancelled && self.e0.is_some());
         StudyReport {
             setup: self.setup.clone(),

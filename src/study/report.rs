@@ -124,6 +124,10 @@ pub struct Certificate {
     pub polish_gain_percent: f64,
     /// Every restart feasible and the spread at most [`SPREAD_WARNING_PERCENT`].
     pub agrees: bool,
+    /// A fused optimum polished further with the budget the study left: its value when
+    /// that continuation began (the continuation's evaluations are in `polish_evaluations`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continued_from: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -102,7 +102,14 @@ test("results first: the summary fits one 1280×800 screen, and every certificat
       assert.equal(s["search-evaluations"], String(c.search_evaluations), `${RUNS[r]} swarm evaluations`);
       assert.equal(s["polish-evaluations"], String(c.polish_evaluations), `${RUNS[r]} polish evaluations`);
       assert.ok(c.search_evaluations + c.polish_evaluations <= o.evaluations, `${RUNS[r]}: the certificate counts more evaluations than the search used`);
-      assert.equal(s.polish, c.polish_evaluations === 0 ? "no polish" : c.polish_improved ? `improved −${fmtFixed(c.polish_gain_percent, 3)} %` : "no gain", `${RUNS[r]} polish`);
+      const gain = c.polish_evaluations === 0 ? "no polish" : c.polish_improved ? `improved −${fmtFixed(c.polish_gain_percent, 3)} %` : "no gain";
+      const continued = c.continued_from == null ? "" : `, continued with the budget left from ${fmtFixed(c.continued_from, 5)}`;
+      assert.equal(s.polish, gain + continued, `${RUNS[r]} polish`);
+      // Only a fused optimum is continued, and a continuation never makes it worse.
+      if (c.continued_from != null) {
+        assert.ok(RUNS[r] === "equal" || RUNS[r] === "expert", `${RUNS[r]}: a single-index search was continued`);
+        assert.ok(c.best <= c.continued_from, `${RUNS[r]}: the continuation made it worse`);
+      }
       assert.equal(c.polish_improved, c.best < c.swarm_best, `${RUNS[r]}: polish_improved`);
       const shouldWarn = c.spread_percent > 0.5 || c.restart_feasible.some((f) => !f);
       assert.equal(c.agrees, !shouldWarn, `${RUNS[r]}: the report's verdict`);
