@@ -457,6 +457,9 @@ impl TravelPolish {
     }
 
     /// PI2's model: the linear program of the minimax, `z` above wheel 1's linearised peaks.
+    /// A program the simplex cannot finish within its pivot cap (here or in the planes of
+    /// [`TravelPolish::norm_step`]) gives no step, and the polish ends there: bounded, at the
+    /// best point it has rated.
     fn minimax_step(&self, centre: &Centre) -> Option<(Vec<f64>, f64)> {
         let p = self.program(centre)?;
         let solution = p.lp.minimise_from(&p.start).ok()?;
@@ -482,21 +485,22 @@ impl TravelPolish {
         p.lp.set_cost(p.z, 0.0);
         let mut tried: (Vec<f64>, f64) = (zeros.clone(), z_start);
         let mut best: Option<(Vec<f64>, f64)> = None;
-        let mut planes: Vec<(Vec<f64>, f64, f64)> = Vec::new();
+        // Each plane's slope in `z` and its offset: what `u` must be at the start.
+        let mut planes: Vec<(f64, f64)> = Vec::new();
         for _ in 0..MOST_CUTS {
             let (value, by_d, by_z) = norm.at(&tried.0, tried.1);
             let offset =
                 value - by_d.iter().zip(&tried.0).map(|(g, d)| g * d).sum::<f64>() - by_z * tried.1;
-            let mut row: Vec<(usize, f64)> = p.step.iter().copied().zip(by_d.clone()).collect();
+            let mut row: Vec<(usize, f64)> = p.step.iter().copied().zip(by_d).collect();
             row.push((p.z, by_z));
             row.push((u, -1.0));
             p.lp.add_row(row, -offset);
-            planes.push((by_d, by_z, offset));
+            planes.push((by_z, offset));
             let mut start = p.start.clone();
             start.push(
                 planes
                     .iter()
-                    .map(|(_, by_z, offset)| by_z * z_start + offset)
+                    .map(|(by_z, offset)| by_z * z_start + offset)
                     .fold(f64::NEG_INFINITY, f64::max),
             );
             let solution = p.lp.minimise_from(&start).ok()?;
@@ -598,8 +602,6 @@ impl TravelPolish {
                 at_centre += self.penalty * excess;
             }
         }
-        // A program the simplex cannot finish within its pivot cap gives no step, and the
-        // polish ends there: bounded, at the best point it has rated.
         Some(Program {
             lp,
             start,

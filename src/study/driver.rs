@@ -288,8 +288,6 @@ fn lexicographic(a: &[f64], b: &[f64]) -> std::cmp::Ordering {
         .unwrap_or(std::cmp::Ordering::Equal)
 }
 
-/// How one search spends what it may: restarts, particles and generation cap per restart,
-/// and polish budget per restart.
 /// What a search's polish needs besides its start and cap: the box, the travel polish's
 /// rule and penalty (none: the pattern search), and the steps.
 struct PolishMaker {
@@ -326,6 +324,8 @@ impl PolishMaker {
 /// travel polish steps of each, or it is not worth its jobs.
 const CONTINUATION_STEPS: usize = 4;
 
+/// How one search spends what it may: restarts, particles and generation cap per restart,
+/// and polish budget per restart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct RunPlan {
     restarts: usize,
