@@ -92,10 +92,6 @@ impl LinearProgram {
         self.rows.push((terms, rhs));
     }
 
-    pub fn variables(&self) -> usize {
-        self.cost.len()
-    }
-
     /// The most pivots a solve takes: 20 for each row and column of its tableau (at most a
     /// few thousand here, each `O(rows × columns)`).
     pub fn pivot_cap(&self) -> usize {

@@ -190,10 +190,7 @@ impl Run {
     }
 
     fn best_branch(&self) -> Option<&Branch> {
-        let best = self.best()?;
-        self.branches
-            .iter()
-            .find(|b| b.best.as_ref().is_some_and(|x| std::ptr::eq(x, best)))
+        self.branches.get(self.best_branch_index()?)
     }
 
     /// Element-wise best of the restarts' curves (a shorter one holds its last value).
