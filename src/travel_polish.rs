@@ -51,6 +51,17 @@ const MOST_GROWTH: f64 = 4.0;
 const CUT_GAP: f64 = 0.05;
 const MOST_CUTS: usize = 16;
 
+/// A variable whose steps keep going the same way at the edge of the trust region gets a
+/// wider region of its own (twice as wide each time, up to this many times the radius, and
+/// never past the largest radius); one whose step turns back gets half of it again, down to
+/// the radius. Why: U's terms are large residuals (U ≈ 0.8 at a fused optimum), which the
+/// Gauss–Newton model takes for linear, so it predicts about twice the gain a step makes,
+/// the radius never grows, and the steps zig-zag in the variables that overshoot while the
+/// few that run along the valley move one radius a step (measured on Gobi 50 free, equal
+/// weights: 60 steps at 1.6e-3 of each range gained 1.4e-5 of U each, while U falls all the
+/// way along a line that moves three stiffnesses by 0.3–0.4 of their range).
+const MOST_SCALE: f64 = 16.0;
+
 /// Which travels the polish minimises and bounds, from the vehicle and the constraints.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TravelRule {
@@ -199,6 +210,10 @@ pub struct TravelPolish {
     asked: Vec<Vec<f64>>,
     /// What the linear model predicted the asked point's merit to fall by.
     predicted_gain: f64,
+    /// Per variable, how many times the radius its step may take (1 to `MOST_SCALE`).
+    scale: Vec<f64>,
+    /// The last step taken, per variable in its range (empty before the first).
+    last_step: Vec<f64>,
     done: bool,
     history: Vec<f64>,
 }
@@ -234,6 +249,8 @@ impl TravelPolish {
             centre: None,
             asked: Vec::new(),
             predicted_gain: 0.0,
+            scale: vec![1.0; n],
+            last_step: Vec::new(),
             done: false,
             history: Vec::new(),
             bounds,
@@ -242,6 +259,12 @@ impl TravelPolish {
         };
         p.ask_at(start.position);
         Ok(p)
+    }
+
+    /// How far variable `j` may step (in its range): the radius times its scale, at most
+    /// the largest radius.
+    fn width(&self, j: usize) -> f64 {
+        (self.radius * self.scale[j]).min(self.max_radius)
     }
 
     /// Evaluations one step costs: the point and one difference point per variable.
@@ -303,6 +326,9 @@ impl TravelPolish {
             .iter()
             .all(|x| x.is_finite())
             && self.asked.len() == if self.done { 0 } else { n + 1 }
+            && self.scale.len() == n
+            && self.scale.iter().all(|s| (1.0..=MOST_SCALE).contains(s))
+            && (self.last_step.is_empty() || self.last_step.len() == n)
             && self
                 .asked
                 .iter()
@@ -407,6 +433,31 @@ impl TravelPolish {
             Some(c) => {
                 let gain = c.merit - rated.merit;
                 let taken = finite && better(rated.ranked, c.ranked);
+                // PI2's minimax steps from vertex to vertex of its peaks, and there wider
+                // regions moved Paved 70 free's e0_2 from 0.28 to 0.99 % above the
+                // reference; so only a fused objective's norm model gets them.
+                if taken && rated.norm.is_some() {
+                    let step: Vec<f64> = (0..n)
+                        .map(|j| {
+                            (rated.position[j] - c.position[j])
+                                / (self.bounds.hi[j] - self.bounds.lo[j])
+                        })
+                        .collect();
+                    for j in 0..n {
+                        let width = self.width(j);
+                        let at_edge = step[j].abs() >= 0.5 * width;
+                        match self.last_step.get(j) {
+                            Some(&last) if at_edge && last * step[j] > 0.0 => {
+                                self.scale[j] = (2.0 * self.scale[j]).min(MOST_SCALE);
+                            }
+                            Some(&last) if last * step[j] < 0.0 => {
+                                self.scale[j] = (0.5 * self.scale[j]).max(1.0);
+                            }
+                            _ => {}
+                        }
+                    }
+                    self.last_step = step;
+                }
                 if taken && gain >= 0.75 * self.predicted_gain {
                     self.radius = (2.0 * self.radius).min(self.max_radius);
                 } else if !taken || gain < 0.25 * self.predicted_gain {
@@ -552,8 +603,8 @@ impl TravelPolish {
             .map(|j| {
                 let range = self.bounds.hi[j] - self.bounds.lo[j];
                 let x = centre.position[j];
-                let lo = ((self.bounds.lo[j] - x) / range).max(-self.radius);
-                let hi = ((self.bounds.hi[j] - x) / range).min(self.radius);
+                let lo = ((self.bounds.lo[j] - x) / range).max(-self.width(j));
+                let hi = ((self.bounds.hi[j] - x) / range).min(self.width(j));
                 start.push(0.0);
                 lp.add_variable(0.0, lo.min(0.0), hi.max(0.0))
             })

@@ -303,3 +303,77 @@ fn a_polish_run_in_one_job_matches_one_job_a_step() {
         .unwrap_err();
     assert_eq!(refused.field, "job");
 }
+
+/// Runs a fused polish to its end from `start` on the box [0, 1]², for an objective that is
+/// the norm of `terms(x)` (wheel 1's one peak held below e0_2, so PI2's term is 0): each ask
+/// is answered with the terms at the point and at each difference point, as a study's job
+/// answers it. Returns the best point, its norm and the evaluations spent.
+fn fused_polish(
+    terms: fn(&[f64]) -> Vec<f64>,
+    start: Vec<f64>,
+    cap: usize,
+) -> (Vec<f64>, f64, usize) {
+    use trackride::travel_polish::FusedTerms;
+    let bounds = Bounds::new(vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
+    let rule = TravelRule {
+        bounded_by: vec![None],
+        travel_limit_m: None,
+    };
+    let norm = |x: &[f64]| terms(x).iter().map(|t| t * t).sum::<f64>().sqrt();
+    let first = norm(&start);
+    let mut p = TravelPolish::new(
+        bounds,
+        rule,
+        2.0,
+        Candidate {
+            position: start.clone(),
+            value: first,
+            violation: 0.0,
+        },
+        0.05,
+        1e-9,
+        cap,
+    )
+    .unwrap();
+    let mut best = (start, first);
+    while !p.is_done() {
+        let asked = p.ask().to_vec();
+        let value = norm(&asked[0]);
+        if value < best.1 {
+            best = (asked[0].clone(), value);
+        }
+        let peaks = [Peak {
+            wheel: 0,
+            t_s: 0.0,
+            travel_m: 0.5,
+        }];
+        let travel = vec![vec![0.5]; asked.len() - 1];
+        let held = FusedTerms {
+            terms: terms(&asked[0]),
+            perturbed_terms: asked[1..].iter().map(|x| terms(x)).collect(),
+            travel_per_metre: 1.0,
+            travel_e0_m: 1.0,
+        };
+        p.tell((value, 0.0), (value, 0.0), &peaks, &travel, Some(&held))
+            .unwrap();
+    }
+    (best.0, best.1, p.evaluations())
+}
+
+/// A large residual: the norm of (0.3·(1 − x), 1 + 4·(y − 0.5)²), whose minimum is 1 at
+/// (1, 0.5). The Gauss–Newton model takes the second term for linear, so it sees it falling
+/// to 0 a long way past y = 0.5 and every step overshoots in y: the model predicts more gain
+/// than a step makes and the trust region stays small, while x has a long way to go along a
+/// term the model gets right. x keeps stepping the same way, so its region widens on its
+/// own, and the polish reaches the minimum within 50 steps (one region for both variables:
+/// x at 0.74 after 50 steps, and 300 steps to be within 10⁻⁴ of it).
+#[test]
+fn the_fused_polish_walks_a_long_way_beside_a_large_residual() {
+    let terms = |x: &[f64]| vec![0.3 * (1.0 - x[0]), 1.0 + 4.0 * (x[1] - 0.5).powi(2)];
+    let (x, value, evaluations) = fused_polish(terms, vec![0.0, 0.6], 150);
+    assert!(evaluations <= 150);
+    assert!(
+        (value - 1.0).abs() < 1e-6 && (x[0] - 1.0).abs() < 1e-3 && (x[1] - 0.5).abs() < 1e-3,
+        "{value} at {x:?} after {evaluations}"
+    );
+}
