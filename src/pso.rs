@@ -675,8 +675,9 @@ pub struct SearchSettings {
     /// no more than the paper's one swarm; the stall window shrinks in proportion. 0 (the
     /// default) sizes it by the design: see [`SearchSettings::restarts_for`].
     pub restarts: usize,
-    /// Pattern-search evaluations allowed per restart, per design variable (robust only);
-    /// never more than that restart's swarm budget.
+    /// Polish evaluations allowed per restart, per design variable (robust only); never more
+    /// than that restart's swarm budget. The fused searches' polish gets 3/5 of it
+    /// (`FUSED_POLISH_SHARE` in the study driver).
     pub polish_evaluations_per_variable: usize,
     /// First pattern-search step, as a fraction of each variable's range.
     pub polish_initial_step: f64,

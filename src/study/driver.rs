@@ -358,11 +358,11 @@ fn rated_starts(setup: &Setup) -> bool {
 /// in its single-index searches; a duty cycle's or a long search's beyond this are not kept).
 const RATED_CAP: usize = 200_000;
 
-/// The plan of one search for a setup, fitted into `allowance` evaluations if given: the
+/// The plan of search `r` for a setup, fitted into `allowance` evaluations if given: the
 /// polish caps stay, the generations per restart shrink until the whole plan fits, and an
 /// allowance too small for one generation of every restart leaves one restart whose polish
 /// takes what the single generation leaves.
-fn run_plan(setup: &Setup, allowance: Option<usize>) -> RunPlan {
+fn run_plan(setup: &Setup, r: usize, allowance: Option<usize>) -> RunPlan {
     let search = &setup.search;
     match search.method {
         SearchMethod::Paper => RunPlan {
@@ -380,7 +380,7 @@ fn run_plan(setup: &Setup, allowance: Option<usize>) -> RunPlan {
                 restarts: search.restarts_for(d) + usize::from(!search.starts.is_empty()),
                 particles: n,
                 generations: s.max_iterations,
-                polish_cap: (search.polish_evaluations_per_variable * d).min(n * s.max_iterations),
+                polish_cap: polish_cap(setup, r, d).min(n * s.max_iterations),
             };
             let Some(a) = allowance else { return plan };
             if plan.most_evaluations() <= a {
@@ -400,10 +400,37 @@ fn run_plan(setup: &Setup, allowance: Option<usize>) -> RunPlan {
     }
 }
 
+/// Whether the study rates one condition (no duty cycle, or a duty cycle of one): then its
+/// PI2 and fused searches are polished over the travel peaks.
+fn one_condition(setup: &Setup) -> bool {
+    setup.duty.as_ref().is_none_or(|d| d.conditions.len() == 1)
+}
+
+/// The polish cap of one restart of search `r` in `d` variables:
+/// `search.polish_evaluations_per_variable` per variable, the fused searches' travel polish
+/// [`FUSED_POLISH_SHARE`] of it (a duty cycle of several conditions keeps the pattern search
+/// and its cap).
+fn polish_cap(setup: &Setup, r: usize, d: usize) -> usize {
+    let cap = setup.search.polish_evaluations_per_variable * d;
+    if (r == EQUAL || r == EXPERT) && one_condition(setup) {
+        let (num, den) = FUSED_POLISH_SHARE;
+        cap * num / den
+    } else {
+        cap
+    }
+}
+
+/// The fused searches' polish cap as a share (numerator, denominator) of the others'. Their
+/// travel polish widens the trust region of each variable that keeps stepping the same way,
+/// so it reaches its optimum sooner, and the swarms are given what it no longer needs
+/// (measured with `bench --optima`, docs/MODEL.md §7: 30 of the 50 evaluations a variable
+/// took the fused misses from 1 to none).
+const FUSED_POLISH_SHARE: (usize, usize) = (3, 5);
+
 /// Restarts per search, particles and generation cap per restart, and polish budget per
-/// restart, for a setup's first-pass search (one search's share of the budget).
-fn search_shape(setup: &Setup) -> (usize, usize, usize, usize) {
-    let p = run_plan(setup, first_pass_allowance(setup));
+/// restart, for search `r`'s first pass (its share of the budget).
+fn search_shape(setup: &Setup, r: usize) -> (usize, usize, usize, usize) {
+    let p = run_plan(setup, r, single_allowance(setup, r));
     (p.restarts, p.particles, p.generations, p.polish_cap)
 }
 
@@ -439,8 +466,8 @@ fn is_free(setup: &Setup) -> bool {
     crate::pso::is_large_design(setup.design.bounds(&setup.vehicle).dimension())
 }
 
-/// Evaluations single-index search `r` may spend in the first pass (robust search only):
-/// one search's share, weighted by [`FREE_MODE_SHARES`] in free mode.
+/// Evaluations search `r` may spend in the first pass (robust search only): one search's
+/// share, a single-index search's weighted by [`FREE_MODE_SHARES`] in free mode.
 fn single_allowance(setup: &Setup, r: usize) -> Option<usize> {
     let free = is_free(setup);
     first_pass_allowance(setup).map(|a| match FREE_MODE_SHARES.get(r) {
@@ -458,10 +485,11 @@ fn searches(setup: &Setup) -> usize {
 /// Most evaluations the first-pass searches of a study can take before any repair (for an ETA).
 pub fn evaluations_at_most(setup: &Setup) -> usize {
     let singles = (0..5).chain(FIRST_EXTRA..FIRST_EXTRA + setup.extra.indexes.len());
-    let fused = 2 * run_plan(setup, first_pass_allowance(setup)).most_evaluations();
+    let fused = run_plan(setup, EQUAL, first_pass_allowance(setup)).most_evaluations()
+        + run_plan(setup, EXPERT, first_pass_allowance(setup)).most_evaluations();
     fused
         + singles
-            .map(|r| run_plan(setup, single_allowance(setup, r)).most_evaluations())
+            .map(|r| run_plan(setup, r, single_allowance(setup, r)).most_evaluations())
             .sum::<usize>()
 }
 
@@ -503,7 +531,7 @@ fn restart_swarms(
             swarms.push((swarm, 0));
         }
         SearchMethod::Robust => {
-            let plan = run_plan(setup, allowance);
+            let plan = run_plan(setup, r, allowance);
             let settings = PsoSettings {
                 max_iterations: plan.generations,
                 ..search.restart_settings(&setup.pso, bounds.dimension())
@@ -810,7 +838,7 @@ impl StudyDriver {
             .chain(first_pass_allowance(&d.setup))
             .min();
         if let Some(a) = allowance {
-            let plan = run_plan(&d.setup, None);
+            let plan = run_plan(&d.setup, 0, None);
             let least = plan.restarts * plan.particles;
             let n = searches(&d.setup);
             if a < least {
@@ -1268,13 +1296,8 @@ impl StudyDriver {
             Some(Goal::Fused { e0, .. }) => Some(TRAVEL_PENALTY / e0[1]),
             _ => None,
         };
-        let travel_rule = (travel_goal.is_some()
-            && self
-                .setup
-                .duty
-                .as_ref()
-                .is_none_or(|d| d.conditions.len() == 1))
-        .then(|| TravelRule::new(&self.setup.vehicle, &self.setup.constraints));
+        let travel_rule = (travel_goal.is_some() && one_condition(&self.setup))
+            .then(|| TravelRule::new(&self.setup.vehicle, &self.setup.constraints));
         PolishMaker {
             bounds: self.setup.design.bounds(&self.setup.vehicle),
             travel: travel_rule.map(|rule| (rule, travel_goal.unwrap_or(TRAVEL_PENALTY))),
@@ -1648,13 +1671,13 @@ impl StudyDriver {
     }
 
     pub fn progress(&self) -> Progress {
-        let (restarts, particles, per_branch_it, polish_cap) = search_shape(&self.setup);
         let mut left = 0;
         let runs: Vec<StageProgress> = self
             .runs
             .iter()
             .enumerate()
             .map(|(r, run)| {
+                let (restarts, particles, per_branch_it, polish_cap) = search_shape(&self.setup, r);
                 let iteration: usize = run.branches.iter().map(|b| b.swarm.iteration()).sum();
                 left += match run.state {
                     RunState::Waiting => restarts * (per_branch_it * particles + polish_cap),
