@@ -23,12 +23,24 @@ pub struct Synthesis {
 impl Synthesis {
     pub fn new(n: usize) -> Synthesis {
         let n = n.max(1);
-        let twiddle = (0..n)
-            .map(|k| {
-                let a = 2.0 * PI * k as f64 / n as f64;
-                Complex64::new(libm::cos(a), libm::sin(a))
-            })
-            .collect();
+        let libm_twiddle = |k: usize| {
+            let a = 2.0 * PI * k as f64 / n as f64;
+            Complex64::new(libm::cos(a), libm::sin(a))
+        };
+        // For n divisible by 4, the first quarter comes from libm and each later entry is
+        // the one a quarter before turned by `i` exactly: `e^{2πi (k + n/4)/n} = i e^{2πi k/n}`
+        // holds bit for bit, so a butterfly whose twiddle is a quarter on can multiply by the
+        // earlier one and turn the product ([`Row::butterfly_i`]), with the same bits.
+        let twiddle = if n % 4 == 0 {
+            let mut t: Vec<Complex64> = (0..n / 4).map(libm_twiddle).collect();
+            for k in n / 4..n {
+                let w = t[k - n / 4];
+                t.push(Complex64::new(-w.im, w.re));
+            }
+            t
+        } else {
+            (0..n).map(libm_twiddle).collect()
+        };
         let bitrev = if n.is_power_of_two() {
             let bits = n.trailing_zeros();
             (0..n)
@@ -273,14 +285,16 @@ impl Synthesis {
                 .zip(q2.chunks_exact_mut(ROW).zip(q3.chunks_exact_mut(ROW)));
             for (k, ((s0, s1), (s2, s3))) in rows.enumerate() {
                 let wa = self.twiddle[k * step_a];
-                let (wb0, wb1) = (self.twiddle[k * step_b], self.twiddle[(k + q) * step_b]);
+                // The second butterfly's twiddle `(k + q) n/2len` is `k n/2len + n/4`: `i wb`
+                // exactly (see `new`), so it needs no registers of its own.
+                let wb = self.twiddle[k * step_b];
                 for part in 0..Row::PARTS {
                     let (mut r0, mut r1) = (Row::load(s0, part), Row::load(s1, part));
                     let (mut r2, mut r3) = (Row::load(s2, part), Row::load(s3, part));
                     Row::butterfly(&mut r0, &mut r1, wa);
                     Row::butterfly(&mut r2, &mut r3, wa);
-                    Row::butterfly(&mut r0, &mut r2, wb0);
-                    Row::butterfly(&mut r1, &mut r3, wb1);
+                    Row::butterfly(&mut r0, &mut r2, wb);
+                    Row::butterfly_i(&mut r1, &mut r3, wb);
                     r0.store(s0, part);
                     r1.store(s1, part);
                     r2.store(s2, part);
@@ -318,20 +332,40 @@ impl Row {
         s[..ROW].copy_from_slice(&self.0);
     }
 
-    /// `a, b ← a + b w, a − b w` on every lane, with `b w` formed as `num_complex` forms it.
+    /// `b w` on every lane, formed as `num_complex` forms it: `[re; LANES]`, `[im; LANES]`.
+    #[inline(always)]
+    fn times(b: &Row, w: Complex64) -> ([f64; LANES], [f64; LANES]) {
+        let (br, bi) = b.0.split_at(LANES);
+        (
+            std::array::from_fn(|l| br[l] * w.re - bi[l] * w.im),
+            std::array::from_fn(|l| br[l] * w.im + bi[l] * w.re),
+        )
+    }
+
+    /// `a, b ← a + b w, a − b w` on every lane.
     #[inline(always)]
     fn butterfly(a: &mut Row, b: &mut Row, w: Complex64) {
-        let (ar, ai) = a.0.split_at_mut(LANES);
-        let (br, bi) = b.0.split_at_mut(LANES);
+        let (tr, ti) = Row::times(b, w);
         for l in 0..LANES {
-            let (xr, xi) = (br[l], bi[l]);
-            let tr = xr * w.re - xi * w.im;
-            let ti = xr * w.im + xi * w.re;
-            let (pr, pi) = (ar[l], ai[l]);
-            ar[l] = pr + tr;
-            ai[l] = pi + ti;
-            br[l] = pr - tr;
-            bi[l] = pi - ti;
+            let (pr, pi) = (a.0[l], a.0[LANES + l]);
+            a.0[l] = pr + tr[l];
+            a.0[LANES + l] = pi + ti[l];
+            b.0[l] = pr - tr[l];
+            b.0[LANES + l] = pi - ti[l];
+        }
+    }
+
+    /// [`Row::butterfly`] with twiddle `i w`, as `a ± i (b w)`: the bits of `b (i w)` formed as
+    /// `num_complex` forms it, since negation is exact and rounding is symmetric in sign.
+    #[inline(always)]
+    fn butterfly_i(a: &mut Row, b: &mut Row, w: Complex64) {
+        let (tr, ti) = Row::times(b, w);
+        for l in 0..LANES {
+            let (pr, pi) = (a.0[l], a.0[LANES + l]);
+            a.0[l] = pr - ti[l];
+            a.0[LANES + l] = pi + tr[l];
+            b.0[l] = pr + ti[l];
+            b.0[LANES + l] = pi - tr[l];
         }
     }
 }
@@ -366,16 +400,34 @@ impl Row {
         }
     }
 
+    /// `b w` on both lanes of the part, as the native loop forms it: `[re, im]`.
     #[inline(always)]
-    fn butterfly(a: &mut Row, b: &mut Row, w: Complex64) {
+    fn times(b: &Row, w: Complex64) -> [core::arch::wasm32::v128; 2] {
         use core::arch::wasm32::{f64x2_add, f64x2_mul, f64x2_splat, f64x2_sub};
         let (w_re, w_im) = (f64x2_splat(w.re), f64x2_splat(w.im));
         let [xr, xi] = b.0;
-        let tr = f64x2_sub(f64x2_mul(xr, w_re), f64x2_mul(xi, w_im));
-        let ti = f64x2_add(f64x2_mul(xr, w_im), f64x2_mul(xi, w_re));
+        [
+            f64x2_sub(f64x2_mul(xr, w_re), f64x2_mul(xi, w_im)),
+            f64x2_add(f64x2_mul(xr, w_im), f64x2_mul(xi, w_re)),
+        ]
+    }
+
+    #[inline(always)]
+    fn butterfly(a: &mut Row, b: &mut Row, w: Complex64) {
+        use core::arch::wasm32::{f64x2_add, f64x2_sub};
+        let [tr, ti] = Row::times(b, w);
         let [pr, pi] = a.0;
         a.0 = [f64x2_add(pr, tr), f64x2_add(pi, ti)];
         b.0 = [f64x2_sub(pr, tr), f64x2_sub(pi, ti)];
+    }
+
+    #[inline(always)]
+    fn butterfly_i(a: &mut Row, b: &mut Row, w: Complex64) {
+        use core::arch::wasm32::{f64x2_add, f64x2_sub};
+        let [tr, ti] = Row::times(b, w);
+        let [pr, pi] = a.0;
+        a.0 = [f64x2_sub(pr, ti), f64x2_add(pi, tr)];
+        b.0 = [f64x2_add(pr, ti), f64x2_sub(pi, tr)];
     }
 }
 
@@ -497,6 +549,30 @@ mod tests {
                         got == one[j],
                         "n = {n}, lane {l}, j = {j}: {got} vs {}",
                         one[j]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_twiddle_a_quarter_on_is_the_earlier_one_turned_by_i_and_agrees_with_libm() {
+        for n in [4usize, 8, 12, 20, 1024, 4096] {
+            let plan = Synthesis::new(n);
+            for k in 0..n {
+                let a = 2.0 * PI * k as f64 / n as f64;
+                let t = plan.twiddle[k];
+                // libm's own value carries the rounding of its angle, up to 2π ε ≈ 7e-16.
+                assert!(
+                    (t.re - libm::cos(a)).abs() <= 1e-15 && (t.im - libm::sin(a)).abs() <= 1e-15,
+                    "n {n}, k {k}: {t}"
+                );
+                if k + n / 4 < n {
+                    let later = plan.twiddle[k + n / 4];
+                    assert_eq!(
+                        (later.re.to_bits(), later.im.to_bits()),
+                        ((-t.im).to_bits(), t.re.to_bits()),
+                        "n {n}, k {k}"
                     );
                 }
             }
