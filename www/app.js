@@ -37,7 +37,7 @@
 //   front()           the trade-off front (front.js): {status, runs, progress, report, csv,
 //                     picked, error, wall_ms} of the current or last front
 import init, * as core from "./pkg/trackride.js";
-import { throttle } from "./dom.js";
+import { afterNextFrame, throttle } from "./dom.js";
 import { fmtCount, fmtDuration, fmtFixed } from "./format.js";
 import { Links } from "./links.js";
 import { Notices } from "./notices.js";
@@ -234,9 +234,17 @@ async function startRun() {
   const run = new StudyRun({ driver, setup, pool });
   current = run;
   runsStarted += 1;
+  setRunning(true);
+  announce("Study started: single-index searches (e0).");
+  // The click's task ends here, with only the controls' new state to draw: clearing the
+  // results (tables, charts, the sweep) restyles and lays out much of the page, and together
+  // they made one task of about 55 ms on a 2-core machine. `current` is running by now, so
+  // nothing can start another run meanwhile; Cancel waits until this one has started.
+  $("cancel-study").disabled = true;
+  await afterNextFrame();
   results.reset(setup);
   progressView.reset();
-  setRunning(true);
+  $("cancel-study").disabled = false;
   let lastPhase = null;
   // The driver's worker builds the report; this thread draws it when it arrives.
   run.onReport = () => {
@@ -260,7 +268,6 @@ async function startRun() {
     stateChanged();
   };
   run.onUpdate = throttle(refresh, 150);
-  announce("Study started: single-index searches (e0).");
   // Results first: a study that ends brings its summary into view, unless the user scrolled
   // away meanwhile (then the page stays where they put it; `scrollAtStart` above).
   const { status } = await run.start();

@@ -62,6 +62,34 @@ export function throttle(fn, ms) {
 }
 
 /**
+ * Resolves in a task of its own after the next frame is drawn (at once, in a new task, on a
+ * hidden page, which draws no frames, or on one hidden while it waits): what the caller did
+ * before it is styled, laid out and painted without what it does after.
+ */
+export function afterNextFrame() {
+  return new Promise((resolve) => {
+    const channel = new MessageChannel();
+    let posted = false;
+    const post = () => {
+      if (posted) return;
+      posted = true;
+      document.removeEventListener("visibilitychange", post);
+      channel.port2.postMessage(0);
+    };
+    channel.port1.onmessage = () => {
+      channel.port1.close();
+      resolve();
+    };
+    if (document.hidden) {
+      post();
+      return;
+    }
+    requestAnimationFrame(post);
+    document.addEventListener("visibilitychange", post);
+  });
+}
+
+/**
  * A queue that runs one piece of work per frame, in a task of its own right after the frame,
  * so no single task blocks the page long and no frame has to lay out and paint what several
  * pieces changed at once. A hidden page draws no frames: there the pieces run back to back.
