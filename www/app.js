@@ -37,7 +37,7 @@
 //   front()           the trade-off front (front.js): {status, runs, progress, report, csv,
 //                     picked, error, wall_ms} of the current or last front
 import init, * as core from "./pkg/trackride.js";
-import { afterNextFrame, throttle } from "./dom.js";
+import { nextTask, throttle } from "./dom.js";
 import { fmtCount, fmtDuration, fmtFixed } from "./format.js";
 import { Links } from "./links.js";
 import { Notices } from "./notices.js";
@@ -236,12 +236,12 @@ async function startRun() {
   runsStarted += 1;
   setRunning(true);
   announce("Study started: single-index searches (e0).");
-  // The click's task ends here, with only the controls' new state to draw: clearing the
+  // The click's task ends here, with only the controls' new state to style: clearing the
   // results (tables, charts, the sweep) restyles and lays out much of the page, and together
   // they made one task of about 55 ms on a 2-core machine. `current` is running by now, so
   // nothing can start another run meanwhile; Cancel waits until this one has started.
   $("cancel-study").disabled = true;
-  await afterNextFrame();
+  await nextTask();
   results.reset(setup);
   progressView.reset();
   $("cancel-study").disabled = false;

@@ -62,30 +62,18 @@ export function throttle(fn, ms) {
 }
 
 /**
- * Resolves in a task of its own after the next frame is drawn (at once, in a new task, on a
- * hidden page, which draws no frames, or on one hidden while it waits): what the caller did
- * before it is styled, laid out and painted without what it does after.
+ * Resolves in a task of its own: what the caller did before it is styled and laid out at the
+ * end of the caller's task, what it does after in a later one. It waits for no frame, so a
+ * page that draws none (hidden, or throttled) goes on at once.
  */
-export function afterNextFrame() {
+export function nextTask() {
   return new Promise((resolve) => {
     const channel = new MessageChannel();
-    let posted = false;
-    const post = () => {
-      if (posted) return;
-      posted = true;
-      document.removeEventListener("visibilitychange", post);
-      channel.port2.postMessage(0);
-    };
     channel.port1.onmessage = () => {
       channel.port1.close();
       resolve();
     };
-    if (document.hidden) {
-      post();
-      return;
-    }
-    requestAnimationFrame(post);
-    document.addEventListener("visibilitychange", post);
+    channel.port2.postMessage(0);
   });
 }
 
