@@ -248,15 +248,16 @@ impl Synthesis {
     /// The radix-2 stage that combines blocks of `len / 2` into blocks of `len`, on every lane.
     #[inline(always)]
     fn stage_lanes(&self, len: usize, out: &mut [f64]) {
-        let (half, step) = (len / 2, self.n / len);
+        // Sizes are powers of two here, so the step is a shift (V8 left a division by `len`
+        // inside the wasm loop).
+        let (half, step) = (
+            len / 2,
+            1 << (self.n.trailing_zeros() - len.trailing_zeros()),
+        );
         for block in out.chunks_exact_mut(len * ROW) {
             let (lo, hi) = block.split_at_mut(half * ROW);
-            for (k, (a, b)) in lo
-                .chunks_exact_mut(ROW)
-                .zip(hi.chunks_exact_mut(ROW))
-                .enumerate()
-            {
-                let w = self.twiddle[k * step];
+            let rows = lo.chunks_exact_mut(ROW).zip(hi.chunks_exact_mut(ROW));
+            for ((a, b), &w) in rows.zip(self.twiddle.iter().step_by(step)) {
                 for part in 0..Row::PARTS {
                     let (mut ra, mut rb) = (Row::load(a, part), Row::load(b, part));
                     Row::butterfly(&mut ra, &mut rb, w);
@@ -274,7 +275,10 @@ impl Synthesis {
     #[inline(always)]
     fn two_stages_lanes(&self, len: usize, out: &mut [f64]) {
         let q = len / 2;
-        let (step_a, step_b) = (self.n / len, self.n / (2 * len));
+        // Sizes are powers of two here, so the steps are shifts (V8 left a division by `len`
+        // inside the wasm loop).
+        let step_b = 1 << (self.n.trailing_zeros() - 1 - len.trailing_zeros());
+        let step_a = 2 * step_b;
         for block in out.chunks_exact_mut(2 * len * ROW) {
             let (first, second) = block.split_at_mut(len * ROW);
             let (q0, q1) = first.split_at_mut(q * ROW);
@@ -283,11 +287,12 @@ impl Synthesis {
                 .chunks_exact_mut(ROW)
                 .zip(q1.chunks_exact_mut(ROW))
                 .zip(q2.chunks_exact_mut(ROW).zip(q3.chunks_exact_mut(ROW)));
-            for (k, ((s0, s1), (s2, s3))) in rows.enumerate() {
-                let wa = self.twiddle[k * step_a];
+            // Twiddles `k n/len` and `k n/2len`, walked rather than indexed.
+            let twiddles = self.twiddle.iter().step_by(step_a);
+            let twiddles = twiddles.zip(self.twiddle.iter().step_by(step_b));
+            for (((s0, s1), (s2, s3)), (&wa, &wb)) in rows.zip(twiddles) {
                 // The second butterfly's twiddle `(k + q) n/2len` is `k n/2len + n/4`: `i wb`
                 // exactly (see `new`), so it needs no registers of its own.
-                let wb = self.twiddle[k * step_b];
                 for part in 0..Row::PARTS {
                     let (mut r0, mut r1) = (Row::load(s0, part), Row::load(s1, part));
                     let (mut r2, mut r3) = (Row::load(s2, part), Row::load(s3, part));

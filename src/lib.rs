@@ -13,6 +13,7 @@ pub mod error;
 pub mod fft;
 pub mod front;
 pub mod indexes;
+pub mod lanes;
 pub mod linalg;
 pub mod linear_program;
 pub mod model;
@@ -32,6 +33,10 @@ pub use error::InputError;
 
 #[cfg(target_arch = "wasm32")]
 pub mod web;
+
+// The unit tests marked for both suites run in a browser worker, as the integration tests do.
+#[cfg(all(test, target_arch = "wasm32"))]
+wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
 
 #[cfg(not(target_arch = "wasm32"))]
 pub mod cli;

@@ -11,6 +11,7 @@
 use super::{Conditions, Excursions, Summary, Window};
 use crate::error::InputError;
 use crate::fft::{Synthesis, LANES};
+use crate::lanes::{Lanes, Mask};
 use crate::road::{Road, RoadSetup};
 use crate::vehicle::{Allocation, Side, Vehicle};
 use num_complex::Complex64;
@@ -645,8 +646,8 @@ pub struct Workspace {
     /// One group's periodic signal, `samples` rows of the same layout.
     periodic: Vec<f64>,
     /// Per wheel: `conj(d)/|d|²`, the wheel diagonal's inverse, for the block of harmonics
-    /// in hand, `[re; LANES] [im; LANES]`.
-    inv: Vec<[f64; 2 * LANES]>,
+    /// in hand, `[re, im]`.
+    inv: Vec<[Lanes; 2]>,
     /// One group's window scan.
     scan: WindowScratch,
     /// The objective-only evaluation's periodic signals of the groups after the first.
@@ -977,98 +978,113 @@ impl SteadyPlan {
 
     #[inline(always)]
     fn solve_fast_body(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
+        let mut sums = Sums::default();
+        ws.inv.resize(self.wheels, [Lanes::splat(0.0); 2]);
+        for kb in 0..self.fixed.omega_blocks.len() {
+            self.solve_block(kb, alloc, slot, ws, &mut sums);
+        }
+        sums
+    }
+
+    /// The harmonics of block `kb`, one per lane of a [`Lanes`]: the solve, the wheel
+    /// displacements into the workspace's lane groups and the sums, added in harmonic order.
+    #[inline(always)]
+    fn solve_block(
+        &self,
+        kb: usize,
+        alloc: &Allocation,
+        slot: &[usize],
+        ws: &mut Workspace,
+        sums: &mut Sums,
+    ) {
         const L: usize = LANES;
         let nw = self.wheels;
         let nh = self.harmonics();
         let f = &self.fixed;
-        let mut sums = Sums::default();
-        ws.inv.resize(nw, [0.0; 2 * L]);
-        for (kb, w) in f.omega_blocks.iter().enumerate() {
-            let w2: [f64; L] = std::array::from_fn(|l| w[l] * w[l]);
-            // The body block's six distinct entries (it is symmetric) and the forcing, as
-            // [re; L] [im; L] pairs.
-            let mut a = [[0.0f64; L]; 12];
-            for (e, r) in [(0, 0), (3, 1), (5, 2)] {
-                a[2 * e] = std::array::from_fn(|l| -w2[l] * f.body[r]);
+        let w = Lanes::load(&f.omega_blocks[kb]);
+        let w2 = w * w;
+        // The body block's six distinct entries (it is symmetric) and the forcing, as
+        // re, im pairs.
+        let zero = Lanes::splat(0.0);
+        let mut a = [zero; 12];
+        for (e, r) in [(0, 0), (3, 1), (5, 2)] {
+            a[2 * e] = -w2 * Lanes::splat(f.body[r]);
+        }
+        let mut rhs = [zero; 6];
+        for i in 0..nw {
+            let fx = &f.blocks[kb * nw + i];
+            // Row `row` of the block (rest re, rest im, forcing re, forcing im), this part's
+            // lanes.
+            let x = |row: usize| Lanes::load(&fx[row * L..]);
+            let (ks, cs) = (Lanes::splat(alloc.ks_n_per_m[i]), alloc.cs_ns_per_m[i]);
+            let b = f.lever[i].map(Lanes::splat);
+            let si = w * Lanes::splat(cs);
+            let dr = ks + x(0);
+            let di = si + x(1);
+            let scale = Lanes::splat(1.0) / (dr * dr + di * di);
+            let vr = dr * scale;
+            let vi = -di * scale;
+            let pr = ks * vr - si * vi;
+            let pi = ks * vi + si * vr;
+            let cr = pr * x(0) - pi * x(1);
+            let ci = pr * x(1) + pi * x(0);
+            let fr = pr * x(2) - pi * x(3);
+            let fi = pr * x(3) + pi * x(2);
+            for e in 0..6 {
+                a[2 * e] += cr * b[e];
+                a[2 * e + 1] += ci * b[e];
             }
-            let mut rhs = [[0.0f64; L]; 6];
-            for i in 0..nw {
-                let fx = &f.blocks[kb * nw + i];
-                let (ks, cs) = (alloc.ks_n_per_m[i], alloc.cs_ns_per_m[i]);
-                let b = &f.lever[i];
-                let lane = |f: &dyn Fn(usize) -> f64| -> [f64; L] { std::array::from_fn(f) };
-                let si = lane(&|l| w[l] * cs);
-                let dr = lane(&|l| ks + fx[l]);
-                let di = lane(&|l| si[l] + fx[L + l]);
-                let scale = lane(&|l| 1.0 / (dr[l] * dr[l] + di[l] * di[l]));
-                let vr = lane(&|l| dr[l] * scale[l]);
-                let vi = lane(&|l| -di[l] * scale[l]);
-                let pr = lane(&|l| ks * vr[l] - si[l] * vi[l]);
-                let pi = lane(&|l| ks * vi[l] + si[l] * vr[l]);
-                let cr = lane(&|l| pr[l] * fx[l] - pi[l] * fx[L + l]);
-                let ci = lane(&|l| pr[l] * fx[L + l] + pi[l] * fx[l]);
-                let fr = lane(&|l| pr[l] * fx[2 * L + l] - pi[l] * fx[3 * L + l]);
-                let fi = lane(&|l| pr[l] * fx[3 * L + l] + pi[l] * fx[2 * L + l]);
-                for e in 0..6 {
-                    for l in 0..L {
-                        a[2 * e][l] += cr[l] * b[e];
-                        a[2 * e + 1][l] += ci[l] * b[e];
-                    }
-                }
-                for r in 0..3 {
-                    for l in 0..L {
-                        rhs[2 * r][l] += fr[l] * b[r];
-                        rhs[2 * r + 1][l] += fi[l] * b[r];
-                    }
-                }
-                let iv = &mut ws.inv[i];
-                iv[..L].copy_from_slice(&vr);
-                iv[L..].copy_from_slice(&vi);
+            for r in 0..3 {
+                rhs[2 * r] += fr * b[r];
+                rhs[2 * r + 1] += fi * b[r];
             }
-            let count = L.min(nh - kb * L);
-            let (ur, ui) = solve3_lanes(&a, &rhs);
-            let (mut z1, mut disp1) = ([[0.0f64; L]; 2], [[0.0f64; L]; 2]);
-            for i in 0..nw {
-                let fx = &f.blocks[kb * nw + i];
-                let b = &f.lever[i];
-                let v = &ws.inv[i];
-                let lane = |f: &dyn Fn(usize) -> f64| -> [f64; L] { std::array::from_fn(f) };
-                // z = u0 + u1 lz + u2 ly, then xt − z = (g + s z)/d − z = (g − (t − ω² m) z)/d,
-                // each lane through the complex operations of `num_complex` in its order.
-                let zr = lane(&|l| ur[0][l] + ur[1][l] * b[1] + ur[2][l] * b[2]);
-                let zi = lane(&|l| ui[0][l] + ui[1][l] * b[1] + ui[2][l] * b[2]);
-                let hr = lane(&|l| fx[2 * L + l] - (fx[l] * zr[l] - fx[L + l] * zi[l]));
-                let hi = lane(&|l| fx[3 * L + l] - (fx[l] * zi[l] + fx[L + l] * zr[l]));
-                let dr = lane(&|l| hr[l] * v[l] - hi[l] * v[L + l]);
-                let di = lane(&|l| hr[l] * v[L + l] + hi[l] * v[l]);
-                let at = ((slot[i] / L) * nh + kb * L) * ROW + slot[i] % L;
-                for l in 0..count {
-                    ws.coef[at + l * ROW] = dr[l];
-                    ws.coef[at + l * ROW + L] = di[l];
-                }
-                if i == 0 {
-                    (z1, disp1) = ([zr, zi], [dr, di]);
-                }
-            }
-            // The sums in harmonic order, as the reference adds them.
+            ws.inv[i] = [vr, vi];
+        }
+        let count = L.min(nh - kb * L);
+        let (ur, ui) = solve3_lanes(&a, &rhs);
+        let (mut z1, mut disp1) = ([zero; 2], [zero; 2]);
+        for i in 0..nw {
+            let fx = &f.blocks[kb * nw + i];
+            let x = |row: usize| Lanes::load(&fx[row * L..]);
+            let b = f.lever[i].map(Lanes::splat);
+            let [vr, vi] = ws.inv[i];
+            // z = u0 + u1 lz + u2 ly, then xt − z = (g + s z)/d − z = (g − (t − ω² m) z)/d,
+            // each lane through the complex operations of `num_complex` in its order.
+            let zr = ur[0] + ur[1] * b[1] + ur[2] * b[2];
+            let zi = ui[0] + ui[1] * b[1] + ui[2] * b[2];
+            let hr = x(2) - (x(0) * zr - x(1) * zi);
+            let hi = x(3) - (x(0) * zi + x(1) * zr);
+            let dr = (hr * vr - hi * vi).to_array();
+            let di = (hr * vi + hi * vr).to_array();
+            let at = ((slot[i] / L) * nh + kb * L) * ROW + slot[i] % L;
             for l in 0..count {
-                let k = kb * L + l;
-                let z = Complex64::new(z1[0][l], z1[1][l]);
-                let disp = Complex64::new(disp1[0][l], disp1[1][l]);
-                let xt1 = disp + z;
-                let fd1 = f.tyre[k * nw] * (xt1 - self.q[k]);
-                let a2 = (z * -w2[l]).norm_sqr();
-                sums.acc1 += a2;
-                sums.aw1 += f.aw_weight[k] * a2;
-                sums.power1 += f.power_weight[k] * a2;
-                sums.relvel1 += (disp * Complex64::new(0.0, w[l])).norm_sqr();
-                sums.fd1 += fd1.norm_sqr();
-                let u = |j: usize| Complex64::new(ur[j][l], ui[j][l]);
-                sums.pitch_acc += (u(1) * -w2[l]).norm_sqr();
-                sums.cg_acc += (u(0) * -w2[l]).norm_sqr();
+                ws.coef[at + l * ROW] = dr[l];
+                ws.coef[at + l * ROW + L] = di[l];
+            }
+            if i == 0 {
+                (z1, disp1) = ([zr, zi], [Lanes::load(&dr), Lanes::load(&di)]);
             }
         }
-        sums
+        // The sums in harmonic order, as the reference adds them.
+        let [z1r, z1i, d1r, d1i] = [z1[0], z1[1], disp1[0], disp1[1]].map(Lanes::to_array);
+        let (w, w2) = (w.to_array(), w2.to_array());
+        let (ur, ui) = (ur.map(Lanes::to_array), ui.map(Lanes::to_array));
+        for l in 0..count {
+            let k = kb * L + l;
+            let z = Complex64::new(z1r[l], z1i[l]);
+            let disp = Complex64::new(d1r[l], d1i[l]);
+            let xt1 = disp + z;
+            let fd1 = f.tyre[k * nw] * (xt1 - self.q[k]);
+            let a2 = (z * -w2[l]).norm_sqr();
+            sums.acc1 += a2;
+            sums.aw1 += f.aw_weight[k] * a2;
+            sums.power1 += f.power_weight[k] * a2;
+            sums.relvel1 += (disp * Complex64::new(0.0, w[l])).norm_sqr();
+            sums.fd1 += fd1.norm_sqr();
+            let u = |j: usize| Complex64::new(ur[j][l], ui[j][l]);
+            sums.pitch_acc += (u(1) * -w2[l]).norm_sqr();
+            sums.cg_acc += (u(0) * -w2[l]).norm_sqr();
+        }
     }
 
     /// Scans the window for one lane group's periodic signals: per lane, the candidate peaks
@@ -1134,6 +1150,7 @@ impl SteadyPlan {
         // The edges' exact values join later; the floor here comes from the grid alone, so a
         // candidate list can only be longer than the reference's, never shorter.
         let floor: [f64; LANES] = std::array::from_fn(|l| 0.66 * max[l]);
+        let floor_lanes = Lanes::load(&floor);
         let peaks = &mut scratch.peaks;
         for p in peaks.iter_mut() {
             p.clear();
@@ -1156,11 +1173,7 @@ impl SteadyPlan {
             }
             let rows = b * BLOCK_ROWS..((b + 1) * BLOCK_ROWS).min(len);
             for j in rows {
-                let y = at(j);
-                let mut any = false;
-                for l in 0..LANES {
-                    any |= y[l].abs() > floor[l];
-                }
+                let any = Lanes::load(at(j)).abs().gt(floor_lanes).any();
                 tall[count] = j as u32;
                 count += any as usize;
             }
@@ -1280,16 +1293,18 @@ fn window_pass_body(
         let rows = periodic[from * ROW..(from + run) * ROW].chunks_exact(ROW);
         let out = window[j * LANES..(j + run) * LANES].chunks_exact_mut(LANES);
         let bm = &mut block_max[b];
-        if j % BLOCK_ROWS == 0 {
-            *bm = [0.0; LANES];
-        }
+        let mut top = if j % BLOCK_ROWS == 0 {
+            Lanes::splat(0.0)
+        } else {
+            Lanes::load(bm)
+        };
         for ((r, c), y) in rows.zip(&carrier[j..j + run]).zip(out) {
-            for l in 0..LANES {
-                let v = c.re * r[LANES + l] + c.im * r[l];
-                y[l] = v;
-                bm[l] = if v.abs() > bm[l] { v.abs() } else { bm[l] };
-            }
+            let v =
+                Lanes::splat(c.re) * Lanes::load(&r[LANES..]) + Lanes::splat(c.im) * Lanes::load(r);
+            v.store(y);
+            top = top.max_with(v.abs());
         }
+        top.store(bm);
         j += run;
         from += run;
         if from == m {
@@ -1421,93 +1436,88 @@ pub fn response_at(
     (u, xt)
 }
 
-/// [`solve3`] on [`LANES`] systems at once, one per lane: `a` holds the six distinct entries
-/// of each symmetric matrix and `b` the right-hand side, as `[re; LANES] [im; LANES]` pairs.
-/// Each lane picks its own pivots and then goes through the very operations of [`solve3`]
-/// (the complex products and quotients of `num_complex`, in its order), so it gives the same
-/// bits; only the row swaps are done lane by lane. Returns `x` as `(re, im)` per row.
+/// [`solve3`] on [`Lanes::WIDTH`] systems at once, one per lane: `a` holds the six distinct
+/// entries of each symmetric matrix and `b` the right-hand side, as `re, im` pairs. Each lane
+/// picks its own pivots, its rows swap by selection, and it goes through the very operations
+/// of [`solve3`] (the complex products and quotients of `num_complex`, in its order), so it
+/// gives the same bits. Returns `x` as `(re, im)` per row.
 #[inline(always)]
-fn solve3_lanes(
-    a: &[[f64; LANES]; 12],
-    b: &[[f64; LANES]; 6],
-) -> ([[f64; LANES]; 3], [[f64; LANES]; 3]) {
-    const L: usize = LANES;
+fn solve3_lanes(a: &[Lanes; 12], b: &[Lanes; 6]) -> ([Lanes; 3], [Lanes; 3]) {
     const ENTRY: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
-    let mut ar: [[[f64; L]; 3]; 3] =
+    let mut ar: [[Lanes; 3]; 3] =
         std::array::from_fn(|r| std::array::from_fn(|c| a[2 * ENTRY[r][c]]));
-    let mut ai: [[[f64; L]; 3]; 3] =
+    let mut ai: [[Lanes; 3]; 3] =
         std::array::from_fn(|r| std::array::from_fn(|c| a[2 * ENTRY[r][c] + 1]));
-    let mut br: [[f64; L]; 3] = std::array::from_fn(|r| b[2 * r]);
-    let mut bi: [[f64; L]; 3] = std::array::from_fn(|r| b[2 * r + 1]);
-    let mut singular = [false; L];
+    let mut br: [Lanes; 3] = std::array::from_fn(|r| b[2 * r]);
+    let mut bi: [Lanes; 3] = std::array::from_fn(|r| b[2 * r + 1]);
+    let mut singular = Mask::none();
     for col in 0..3 {
-        for l in 0..L {
-            let norm = |r: usize| ar[r][col][l] * ar[r][col][l] + ai[r][col][l] * ai[r][col][l];
-            let mut piv = col;
-            for r in col + 1..3 {
-                if norm(r) > norm(piv) {
-                    piv = r;
-                }
+        // Each lane's pivot, the first row of largest |a[r][col]|² (a later row takes it
+        // only when strictly larger), as `solve3` picks it; then that lane's rows swap.
+        let norm = |ar: &[[Lanes; 3]; 3], ai: &[[Lanes; 3]; 3], r: usize| {
+            ar[r][col] * ar[r][col] + ai[r][col] * ai[r][col]
+        };
+        let mut best = norm(&ar, &ai, col);
+        let mut to = [Mask::none(); 3];
+        for r in col + 1..3 {
+            let n = norm(&ar, &ai, r);
+            let taller = n.gt(best);
+            best = taller.select(n, best);
+            for t in col + 1..r {
+                to[t] = to[t].and_not(taller);
             }
-            // A singular lane carries on (its numbers are dropped at the end), so the other
-            // lanes need no branch.
-            singular[l] |= norm(piv) == 0.0;
-            if piv != col {
-                for c in 0..3 {
-                    let (x, y) = (ar[col][c][l], ar[piv][c][l]);
-                    (ar[col][c][l], ar[piv][c][l]) = (y, x);
-                    let (x, y) = (ai[col][c][l], ai[piv][c][l]);
-                    (ai[col][c][l], ai[piv][c][l]) = (y, x);
-                }
-                let (x, y) = (br[col][l], br[piv][l]);
-                (br[col][l], br[piv][l]) = (y, x);
-                let (x, y) = (bi[col][l], bi[piv][l]);
-                (bi[col][l], bi[piv][l]) = (y, x);
+            to[r] = taller;
+        }
+        // A singular lane carries on (its numbers are dropped at the end), so the other
+        // lanes need no branch.
+        singular = singular.or(best.eq(Lanes::splat(0.0)));
+        for r in col + 1..3 {
+            let m = to[r];
+            // Columns before `col` are never read again, so they are left unswapped.
+            for c in col..3 {
+                let (x, y) = (ar[col][c], ar[r][c]);
+                (ar[col][c], ar[r][c]) = (m.select(y, x), m.select(x, y));
+                let (x, y) = (ai[col][c], ai[r][c]);
+                (ai[col][c], ai[r][c]) = (m.select(y, x), m.select(x, y));
             }
+            let (x, y) = (br[col], br[r]);
+            (br[col], br[r]) = (m.select(y, x), m.select(x, y));
+            let (x, y) = (bi[col], bi[r]);
+            (bi[col], bi[r]) = (m.select(y, x), m.select(x, y));
         }
         let (dr, di) = (ar[col][col], ai[col][col]);
-        let ns: [f64; L] = std::array::from_fn(|l| dr[l] * dr[l] + di[l] * di[l]);
+        let ns = dr * dr + di * di;
         for r in col + 1..3 {
             // f = a[r][col] / a[col][col], as `num_complex` divides.
             let (nr, ni) = (ar[r][col], ai[r][col]);
-            let fr: [f64; L] = std::array::from_fn(|l| (nr[l] * dr[l] + ni[l] * di[l]) / ns[l]);
-            let fi: [f64; L] = std::array::from_fn(|l| (ni[l] * dr[l] - nr[l] * di[l]) / ns[l]);
+            let fr = (nr * dr + ni * di) / ns;
+            let fi = (ni * dr - nr * di) / ns;
             for c in col..3 {
                 let (vr, vi) = (ar[col][c], ai[col][c]);
-                for l in 0..L {
-                    ar[r][c][l] -= fr[l] * vr[l] - fi[l] * vi[l];
-                    ai[r][c][l] -= fr[l] * vi[l] + fi[l] * vr[l];
-                }
+                ar[r][c] -= fr * vr - fi * vi;
+                ai[r][c] -= fr * vi + fi * vr;
             }
             let (vr, vi) = (br[col], bi[col]);
-            for l in 0..L {
-                br[r][l] -= fr[l] * vr[l] - fi[l] * vi[l];
-                bi[r][l] -= fr[l] * vi[l] + fi[l] * vr[l];
-            }
+            br[r] -= fr * vr - fi * vi;
+            bi[r] -= fr * vi + fi * vr;
         }
     }
-    let (mut xr, mut xi) = ([[0.0f64; L]; 3], [[0.0f64; L]; 3]);
+    let zero = Lanes::splat(0.0);
+    let (mut xr, mut xi) = ([zero; 3], [zero; 3]);
     for r in (0..3).rev() {
         let (mut accr, mut acci) = (br[r], bi[r]);
         for c in r + 1..3 {
-            for l in 0..L {
-                accr[l] -= ar[r][c][l] * xr[c][l] - ai[r][c][l] * xi[c][l];
-                acci[l] -= ar[r][c][l] * xi[c][l] + ai[r][c][l] * xr[c][l];
-            }
+            accr -= ar[r][c] * xr[c] - ai[r][c] * xi[c];
+            acci -= ar[r][c] * xi[c] + ai[r][c] * xr[c];
         }
         let (dr, di) = (ar[r][r], ai[r][r]);
-        for l in 0..L {
-            let ns = dr[l] * dr[l] + di[l] * di[l];
-            xr[r][l] = (accr[l] * dr[l] + acci[l] * di[l]) / ns;
-            xi[r][l] = (acci[l] * dr[l] - accr[l] * di[l]) / ns;
-        }
+        let ns = dr * dr + di * di;
+        xr[r] = (accr * dr + acci * di) / ns;
+        xi[r] = (acci * dr - accr * di) / ns;
     }
-    for l in 0..L {
-        if singular[l] {
-            for r in 0..3 {
-                (xr[r][l], xi[r][l]) = (0.0, 0.0);
-            }
-        }
+    for r in 0..3 {
+        xr[r] = singular.select(zero, xr[r]);
+        xi[r] = singular.select(zero, xi[r]);
     }
     (xr, xi)
 }
@@ -1554,7 +1564,8 @@ mod tests {
 
     /// The lane elimination gives every lane the bits of the one-system elimination, whatever
     /// pivots each lane picks, and zeros on a singular lane without disturbing the others.
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn the_lane_solve_gives_each_lane_the_bits_of_solve3() {
         let entry = |seed: usize, e: usize, im: bool| -> f64 {
             let x = ((seed * 31 + e * 7 + im as usize * 3) as f64 * 0.731).sin();
@@ -1562,10 +1573,11 @@ mod tests {
             x * [1.0, 1e3, 1e-2, 5.0][(seed + e) % 4]
         };
         for trial in 0..50 {
-            let mut a = [[0.0f64; LANES]; 12];
-            let mut b = [[0.0f64; LANES]; 6];
-            for l in 0..LANES {
-                let seed = trial * LANES + l;
+            const W: usize = Lanes::WIDTH;
+            let mut a = [[0.0f64; W]; 12];
+            let mut b = [[0.0f64; W]; 6];
+            for l in 0..W {
+                let seed = trial * W + l;
                 for e in 0..6 {
                     a[2 * e][l] = entry(seed, e, false);
                     a[2 * e + 1][l] = entry(seed, e, true);
@@ -1586,7 +1598,7 @@ mod tests {
                     [100.0, 1.0, 10.0],
                     [100.0, 10.0, 1.0],
                 ];
-                for l in 0..LANES {
+                for l in 0..W {
                     let order = ORDERS[(trial / 3 + l) % 6];
                     for e in 0..3 {
                         let size = order[e] / a[2 * e][l].hypot(a[2 * e + 1][l]).max(1e-300);
@@ -1597,14 +1609,15 @@ mod tests {
             }
             if trial % 5 == 0 {
                 // A singular lane: the first column is zero.
-                let l = trial % LANES;
+                let l = trial % W;
                 for e in [0, 1, 2] {
                     a[2 * e][l] = 0.0;
                     a[2 * e + 1][l] = 0.0;
                 }
             }
-            let (xr, xi) = solve3_lanes(&a, &b);
-            for l in 0..LANES {
+            let (xr, xi) = solve3_lanes(&a.map(|e| Lanes::load(&e)), &b.map(|e| Lanes::load(&e)));
+            let (xr, xi) = (xr.map(Lanes::to_array), xi.map(Lanes::to_array));
+            for l in 0..W {
                 let c = |e: usize| Complex64::new(a[2 * e][l], a[2 * e + 1][l]);
                 let full = [[c(0), c(1), c(2)], [c(1), c(3), c(4)], [c(2), c(4), c(5)]];
                 let r = |e: usize| Complex64::new(b[2 * e][l], b[2 * e + 1][l]);
