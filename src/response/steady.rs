@@ -1013,8 +1013,7 @@ impl SteadyPlan {
         let mut rhs = [zero; 6];
         for i in 0..nw {
             let fx = &f.blocks[kb * nw + i];
-            // Row `row` of the block (rest re, rest im, forcing re, forcing im), this part's
-            // lanes.
+            // Row `row` of the block: rest re, rest im, forcing re, forcing im.
             let x = |row: usize| Lanes::load(&fx[row * L..]);
             let (ks, cs) = (Lanes::splat(alloc.ks_n_per_m[i]), alloc.cs_ns_per_m[i]);
             let b = f.lever[i].map(Lanes::splat);
@@ -1473,6 +1472,10 @@ fn solve3_lanes(a: &[Lanes; 12], b: &[Lanes; 6]) -> ([Lanes; 3], [Lanes; 3]) {
         singular = singular.or(best.eq(Lanes::splat(0.0)));
         for r in col + 1..3 {
             let m = to[r];
+            // Most blocks keep every lane's diagonal pivot: their rows are left as they are.
+            if !m.any() {
+                continue;
+            }
             // Columns before `col` are never read again, so they are left unswapped.
             for c in col..3 {
                 let (x, y) = (ar[col][c], ar[r][c]);
