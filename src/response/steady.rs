@@ -1041,7 +1041,7 @@ impl SteadyPlan {
         }
         let count = L.min(nh - kb * L);
         let (ur, ui) = solve3_lanes(&a, &rhs);
-        let (mut z1, mut disp1) = ([zero; 2], [zero; 2]);
+        let (mut z1, mut disp1) = ([[0.0; L]; 2], [[0.0; L]; 2]);
         for i in 0..nw {
             let fx = &f.blocks[kb * nw + i];
             let x = |row: usize| Lanes::load(&fx[row * L..]);
@@ -1061,11 +1061,11 @@ impl SteadyPlan {
                 ws.coef[at + l * ROW + L] = di[l];
             }
             if i == 0 {
-                (z1, disp1) = ([zr, zi], [Lanes::load(&dr), Lanes::load(&di)]);
+                (z1, disp1) = ([zr.to_array(), zi.to_array()], [dr, di]);
             }
         }
         // The sums in harmonic order, as the reference adds them.
-        let [z1r, z1i, d1r, d1i] = [z1[0], z1[1], disp1[0], disp1[1]].map(Lanes::to_array);
+        let [[z1r, z1i], [d1r, d1i]] = [z1, disp1];
         let (w, w2) = (w.to_array(), w2.to_array());
         let (ur, ui) = (ur.map(Lanes::to_array), ui.map(Lanes::to_array));
         for l in 0..count {
