@@ -104,6 +104,11 @@ mod imp {
         }
 
         #[inline(always)]
+        pub fn ge(self, other: Lanes) -> Mask {
+            Mask(each(self.0, other.0, |a, b| f64x2_ge(a, b)))
+        }
+
+        #[inline(always)]
         pub fn eq(self, other: Lanes) -> Mask {
             Mask(each(self.0, other.0, |a, b| f64x2_eq(a, b)))
         }
@@ -139,6 +144,10 @@ mod imp {
         pub fn or(self, o: Mask) -> Mask {
             Mask(each(self.0, o.0, |a, b| v128_or(a, b)))
         }
+        #[inline(always)]
+        pub fn and(self, o: Mask) -> Mask {
+            Mask(each(self.0, o.0, |a, b| v128_and(a, b)))
+        }
         /// The lanes flagged here and not in `o`.
         #[inline(always)]
         pub fn and_not(self, o: Mask) -> Mask {
@@ -148,6 +157,11 @@ mod imp {
         #[inline(always)]
         pub fn any(self) -> bool {
             v128_any_true(v128_or(self.0[0], self.0[1]))
+        }
+        /// Bit `l` set where lane `l` is flagged.
+        #[inline(always)]
+        pub fn bits(self) -> u32 {
+            i64x2_bitmask(self.0[0]) as u32 | (i64x2_bitmask(self.0[1]) as u32) << 2
         }
         /// `a` on the flagged lanes, `b` on the others.
         #[inline(always)]
@@ -213,6 +227,11 @@ mod imp {
         }
 
         #[inline(always)]
+        pub fn ge(self, other: Lanes) -> Mask {
+            Mask(from_fn(|l| self.0[l] >= other.0[l]))
+        }
+
+        #[inline(always)]
         pub fn eq(self, other: Lanes) -> Mask {
             Mask(from_fn(|l| self.0[l] == other.0[l]))
         }
@@ -248,10 +267,19 @@ mod imp {
         pub fn or(self, o: Mask) -> Mask {
             Mask(from_fn(|l| self.0[l] | o.0[l]))
         }
+        #[inline(always)]
+        pub fn and(self, o: Mask) -> Mask {
+            Mask(from_fn(|l| self.0[l] & o.0[l]))
+        }
         /// The lanes flagged here and not in `o`.
         #[inline(always)]
         pub fn and_not(self, o: Mask) -> Mask {
             Mask(from_fn(|l| self.0[l] & !o.0[l]))
+        }
+        /// Bit `l` set where lane `l` is flagged.
+        #[inline(always)]
+        pub fn bits(self) -> u32 {
+            (0..Lanes::WIDTH).fold(0, |b, l| b | (self.0[l] as u32) << l)
         }
         /// Whether any lane is flagged.
         #[inline(always)]
@@ -350,5 +378,20 @@ mod tests {
             };
             assert_eq!(only_second[l], want, "lane {l}");
         }
+        // `ge` keeps the scalar `>=` (ties and NaN included), `and` both flags, and `bits`
+        // puts lane l at bit l.
+        let mut zs = ys.clone();
+        zs[2] = xs[2];
+        zs[3] = f64::NAN;
+        let z = Lanes::load(&zs);
+        let (at_least, both) = (x.ge(z), x.ge(z).and(second.or(x.gt(y))));
+        let want =
+            |f: &dyn Fn(usize) -> bool| (0..Lanes::WIDTH).fold(0, |b, l| b | (f(l) as u32) << l);
+        assert_eq!(at_least.bits(), want(&|l| xs[l] >= zs[l]));
+        assert_eq!(
+            both.bits(),
+            want(&|l| xs[l] >= zs[l] && (l == 1 || xs[l] > ys[l]))
+        );
+        assert_eq!(Mask::none().bits(), 0);
     }
 }

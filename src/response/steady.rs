@@ -682,8 +682,8 @@ struct WindowScratch {
     /// Each lane's largest |y| over each block of [`BLOCK_ROWS`] rows: a block where no lane
     /// reaches its floor holds no candidate, so the search for candidates skips it unread.
     block_max: Vec<[f64; LANES]>,
-    /// Window rows where some lane stands above its floor.
-    tall: Vec<u32>,
+    /// Window rows where some lane has a candidate peak, and the bits of those lanes.
+    tall: Vec<(u32, u32)>,
     /// Each lane's candidate peaks `(estimate, grid index, [a, b, c])`, kept here so that a
     /// scan reuses their room: allocating them per scan and lane was about 1.5 % of the wasm
     /// evaluator's time (dlmalloc, V8 profile).
@@ -1161,34 +1161,56 @@ impl SteadyPlan {
             hits: 0,
         });
         let at = |j: usize| -> &[f64] { &window[j * LANES..(j + 1) * LANES] };
-        // The rows where any lane stands above its floor, gathered without a branch (which
-        // would be taken at random) in the blocks that hold one, then examined one by one.
+        // The rows where any lane has a candidate peak (above its floor and at least its
+        // neighbours), found for all lanes at once and gathered without a branch (which
+        // would be taken at random), in the blocks that stand above a floor; then each
+        // flagged lane of those rows, in row order. `>=` is the comparison the reference
+        // makes, so the candidates are the same, ties included.
         let tall = &mut scratch.tall;
-        tall.resize(len, 0);
+        tall.resize(len, (0, 0));
         let mut count = 0;
+        // Row `i − 1`'s magnitudes: row −1 is `before`, row `len` is `after`.
+        let mag = |i: usize| -> Lanes {
+            let r: &[f64] = if i == 0 {
+                &before
+            } else if i == len + 1 {
+                &after
+            } else {
+                at(i - 1)
+            };
+            Lanes::load(r).abs()
+        };
         for (b, bm) in scratch.block_max.iter().enumerate() {
             if (0..LANES).all(|l| bm[l] <= floor[l]) {
                 continue;
             }
             let rows = b * BLOCK_ROWS..((b + 1) * BLOCK_ROWS).min(len);
+            let (mut prev, mut cur) = (mag(rows.start), mag(rows.start + 1));
             for j in rows {
-                let any = Lanes::load(at(j)).abs().gt(floor_lanes).any();
-                tall[count] = j as u32;
-                count += any as usize;
+                let next = mag(j + 2);
+                let flags = cur
+                    .gt(floor_lanes)
+                    .and(cur.ge(prev))
+                    .and(cur.ge(next))
+                    .bits();
+                tall[count] = (j as u32, flags);
+                count += (flags != 0) as usize;
+                (prev, cur) = (cur, next);
             }
         }
-        for &j in &tall[..count] {
+        for &(j, flags) in &tall[..count] {
             let j = j as usize;
             let cur = at(j);
             let prev = if j == 0 { &before[..] } else { at(j - 1) };
             let next = if j + 1 == len { &after[..] } else { at(j + 1) };
-            for l in 0..LANES {
+            let mut rest = flags;
+            while rest != 0 {
+                let l = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
                 let b = cur[l].abs();
-                if b > floor[l] && b >= prev[l].abs() && b >= next[l].abs() {
-                    let sign = if cur[l] < 0.0 { -1.0 } else { 1.0 };
-                    let abc = [sign * prev[l], b, sign * next[l]];
-                    peaks[l].push((sine_fit(abc), j, abc));
-                }
+                let sign = if cur[l] < 0.0 { -1.0 } else { 1.0 };
+                let abc = [sign * prev[l], b, sign * next[l]];
+                peaks[l].push((sine_fit(abc), j, abc));
             }
         }
         if limit.is_some() {
