@@ -1186,16 +1186,26 @@ impl SteadyPlan {
             }
             let rows = b * BLOCK_ROWS..((b + 1) * BLOCK_ROWS).min(len);
             let (mut prev, mut cur) = (mag(rows.start), mag(rows.start + 1));
-            for j in rows {
-                let next = mag(j + 2);
+            // Each row's next row walked as a chunk (no bounds test per row); the window's
+            // last row takes `after` on its own.
+            let inner = rows.start..rows.end.min(len - 1);
+            let nexts =
+                window[(inner.start + 1) * LANES..(inner.end + 1) * LANES].chunks_exact(LANES);
+            let mut flag = |j: usize, next: Lanes, prev: &mut Lanes, cur: &mut Lanes| {
                 let flags = cur
                     .gt(floor_lanes)
-                    .and(cur.ge(prev))
+                    .and(cur.ge(*prev))
                     .and(cur.ge(next))
                     .bits();
                 tall[count] = (j as u32, flags);
                 count += (flags != 0) as usize;
-                (prev, cur) = (cur, next);
+                (*prev, *cur) = (*cur, next);
+            };
+            for (j, next) in inner.clone().zip(nexts) {
+                flag(j, Lanes::load(next).abs(), &mut prev, &mut cur);
+            }
+            if rows.end == len {
+                flag(len - 1, Lanes::load(&after).abs(), &mut prev, &mut cur);
             }
         }
         for &(j, flags) in &tall[..count] {
