@@ -13,7 +13,9 @@
 //   lastReportJson()  the current or last study's report as JSON text, byte-identical to
 //                     `trackride study --json` (null for an imported report)
 //   progress()        the driver's last Progress of the current or last study, or null
-//   runStatus()       "running" | "done" | "cancelled" | "failed" | null (no study yet)
+//   runStatus()       "running" | "done" | "cancelled" | "failed" | null (no study yet);
+//                     "running" until the page has shown the end (summary scrolled into view,
+//                     set-up enabled again)
 //   lastRunStats()    {status, wall_ms, evaluations, jobs} of the last study, or null
 //   runsStarted()     how many studies this visit started
 //   poolSize()        workers the pool runs at full strength: min(hardwareConcurrency, 8)
@@ -37,7 +39,7 @@
 //   front()           the trade-off front (front.js): {status, runs, progress, report, csv,
 //                     picked, error, wall_ms} of the current or last front
 import init, * as core from "./pkg/trackride.js";
-import { nextTask, throttle } from "./dom.js";
+import { afterNextFrame, nextTask, throttle } from "./dom.js";
 import { fmtCount, fmtDuration, fmtFixed } from "./format.js";
 import { Links } from "./links.js";
 import { Notices } from "./notices.js";
@@ -90,6 +92,8 @@ let ride;
 /** The trade-off front (front.js). */
 let front;
 let current = null;
+/** True while a finished study's end is being shown (Results.revealTop): not yet idle. */
+let finishing = false;
 /** A report from an imported project file, on screen until the next study starts. */
 let imported = null;
 let lastStats = null;
@@ -222,7 +226,7 @@ function statusFor(run, p) {
 }
 
 async function startRun() {
-  if (current?.status === "running" || front?.busy) return;
+  if (current?.status === "running" || finishing || front?.busy) return;
   if (form.error) {
     form.focusError();
     return;
@@ -279,9 +283,21 @@ async function startRun() {
     else $("result-status").textContent = statusFor(run, p);
     lastStats = { status, wall_ms: run.endedAt - run.startedAt, evaluations: p?.evaluations ?? 0, jobs: run.jobsCompleted };
     announce(statusFor(run, p));
-    if (status === "done" && Math.abs(window.scrollY - scrollAtStart) < 2) results.showTop();
+    const unmoved = () => current === run && Math.abs(window.scrollY - scrollAtStart) < 2;
+    if (status === "done" && unmoved()) {
+      // The set-up is re-enabled two frames after the scroll, when its column, off screen by
+      // then, skips rendering: restyling its 269 controls in the scroll's frame, and painting
+      // them, made that frame about 15 ms longer.
+      finishing = true;
+      try {
+        if (await results.revealTop(unmoved)) await afterNextFrame();
+      } finally {
+        finishing = false;
+      }
+    }
   }
   setRunning(false);
+  results.endReveal();
   stateChanged();
 }
 
@@ -311,7 +327,7 @@ function restoreState() {
     lastValid = setup;
     autosave.schedule(setup);
   });
-  links = new Links({ core, form, notices, getBase: () => lastValid, isBusy: () => current?.status === "running", root: $("share") });
+  links = new Links({ core, form, notices, getBase: () => lastValid, isBusy: () => current?.status === "running" || finishing, root: $("share") });
   links.applyFromLocation();
 }
 
@@ -338,7 +354,7 @@ async function main() {
     // starts from that study's optima (search.starts), so none of them can get worse; the core
     // decides (search_longer_setup). A form the core refuses gets the longer search alone.
     searchLonger: (length) => {
-      if (current?.status === "running" || front?.busy) return;
+      if (current?.status === "running" || finishing || front?.busy) return;
       const s = getSetup();
       let next = { ...s, search: { ...(s.search ?? {}), length } };
       const report = reportOnScreen();
@@ -427,7 +443,7 @@ window.trackride = {
   lastReportJson: () => current?.lastSnapshot?.json ?? null,
   progress: () => current?.lastProgress ?? null,
   lastRunError: () => (current?.error ? { ...toWire(current.error), message: current.error.message } : null),
-  runStatus: () => current?.status ?? null,
+  runStatus: () => (finishing ? "running" : current?.status ?? null),
   lastRunStats: () => lastStats,
   runsStarted: () => runsStarted,
   poolSize: () => pool?.size ?? POOL_SIZE,

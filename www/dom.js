@@ -78,6 +78,34 @@ export function nextTask() {
 }
 
 /**
+ * Resolves in a task of its own right after the next frame, so what the caller changed before
+ * it has been styled, laid out and painted in that frame, apart from what it does after. A
+ * page may draw no frames (hidden, occluded or throttled): the wait then ends in the next task
+ * when the page is or becomes hidden, and after `maxWaitMs` in any case, since what waits here
+ * (a finished study's end) must not wait for ever; the frame only spreads its cost.
+ */
+export function afterNextFrame(maxWaitMs = 250) {
+  return new Promise((resolve) => {
+    let waiting = true;
+    let timer = 0;
+    const finish = () => {
+      if (!waiting) return;
+      waiting = false;
+      clearTimeout(timer);
+      document.removeEventListener("visibilitychange", onHide);
+      nextTask().then(resolve);
+    };
+    const onHide = () => {
+      if (document.hidden) finish();
+    };
+    if (document.hidden) return finish();
+    document.addEventListener("visibilitychange", onHide);
+    timer = setTimeout(finish, maxWaitMs);
+    requestAnimationFrame(finish);
+  });
+}
+
+/**
  * A queue that runs one piece of work per frame, in a task of its own right after the frame,
  * so no single task blocks the page long and no frame has to lay out and paint what several
  * pieces changed at once. A hidden page draws no frames: there the pieces run back to back.

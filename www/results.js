@@ -15,7 +15,7 @@
 // The skeleton (tables with placeholder cells, fixed-height chart boxes) is built up front.
 import { ALLOC_COLORS, Chart, HISTORY, RESTART_COLORS, RUN_COLORS, axes, line, xSeries } from "./charts.js";
 import { allocationTable, drawAllocationBar } from "./allocation.js";
-import { downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
+import { afterNextFrame, downloadBlob, h, replaceChildren, TaskQueue } from "./dom.js";
 import { conditionText, DutyResults } from "./duty-results.js";
 import { EXTRA_INDEXES, fmt, fmtCount, fmtFixed, INDEX_NAMES, INDEX_SHORT, INDEX_UNITS, table3Rows, table3Tsv, TABLE3_COLUMNS } from "./format.js";
 import { SEARCH_LENGTH_MAX } from "./setup/pso.js";
@@ -68,6 +68,8 @@ function polishText(c) {
 
 export class Results {
   #queue = new TaskQueue();
+  /** Result blocks [`Results.revealTop`] renders whether on screen or not. */
+  #rendered = [];
   #seen = {};
   #report = null;
   #charts = {};
@@ -102,6 +104,7 @@ export class Results {
   /** Clears everything for a new run of `setup` (sizes the tables to its wheels). */
   reset(setup) {
     this.#queue.clear();
+    this.endReveal();
     this.#seen = {};
     this.#report = null;
     this.#el.status.textContent = "Running…";
@@ -130,9 +133,41 @@ export class Results {
     return this.#el.top;
   }
 
-  /** Scrolls the summary to the top of the window (a study just ended). */
+  /** Scrolls the summary to the top of the window. */
   showTop() {
     this.#el.top.scrollIntoView({ block: "start" });
+  }
+
+  /**
+   * Brings the summary to the top of the window at a study's end without one long frame. Off
+   * screen, the result blocks skip layout (`content-visibility: auto`), so a plain scroll lays
+   * out every block it brings near the window in the frame it draws: with the set-up's restyle,
+   * one frame of 50–60 ms on a 2-core machine. Here the blocks the scroll will bring within
+   * reach (1.5 windows below the summary's top: Chromium renders such blocks half a window
+   * beyond the view) are rendered first, one per frame, and then the page scrolls. Before each
+   * step `stillWanted()` is asked (the user may scroll meanwhile: the page then stays put).
+   * Resolves true after the frame that drew the scrolled page, false if it did not scroll.
+   */
+  async revealTop(stillWanted) {
+    const reach = () => this.#el.top.getBoundingClientRect().top + 1.5 * window.innerHeight;
+    for (const block of this.#el.more.querySelectorAll(".result")) {
+      if (!stillWanted()) return false;
+      if (block.hidden || !block.offsetParent) continue;
+      if (block.getBoundingClientRect().top > reach()) break;
+      block.classList.add("rendered");
+      this.#rendered.push(block);
+      await afterNextFrame();
+    }
+    if (!stillWanted()) return false;
+    this.showTop();
+    await afterNextFrame();
+    return true;
+  }
+
+  /** Lets the blocks [`revealTop`] rendered skip rendering again once they are off screen. */
+  endReveal() {
+    for (const block of this.#rendered) block.classList.remove("rendered");
+    this.#rendered = [];
   }
 
   /**
