@@ -1169,17 +1169,9 @@ impl SteadyPlan {
         let tall = &mut scratch.tall;
         tall.resize(len, (0, 0));
         let mut count = 0;
-        // Row `i − 1`'s magnitudes: row −1 is `before`, row `len` is `after`.
-        let mag = |i: usize| -> Lanes {
-            let r: &[f64] = if i == 0 {
-                &before
-            } else if i == len + 1 {
-                &after
-            } else {
-                at(i - 1)
-            };
-            Lanes::load(r).abs()
-        };
+        // Row `i − 1`'s magnitudes, row −1 being `before` (`after` joins at the window's end).
+        let mag =
+            |i: usize| -> Lanes { Lanes::load(if i == 0 { &before } else { at(i - 1) }).abs() };
         for (b, bm) in scratch.block_max.iter().enumerate() {
             if (0..LANES).all(|l| bm[l] <= floor[l]) {
                 continue;
@@ -1191,21 +1183,21 @@ impl SteadyPlan {
             let inner = rows.start..rows.end.min(len - 1);
             let nexts =
                 window[(inner.start + 1) * LANES..(inner.end + 1) * LANES].chunks_exact(LANES);
-            let mut flag = |j: usize, next: Lanes, prev: &mut Lanes, cur: &mut Lanes| {
+            let mut flag = |j: usize, next: Lanes| {
                 let flags = cur
                     .gt(floor_lanes)
-                    .and(cur.ge(*prev))
+                    .and(cur.ge(prev))
                     .and(cur.ge(next))
                     .bits();
                 tall[count] = (j as u32, flags);
                 count += (flags != 0) as usize;
-                (*prev, *cur) = (*cur, next);
+                (prev, cur) = (cur, next);
             };
             for (j, next) in inner.clone().zip(nexts) {
-                flag(j, Lanes::load(next).abs(), &mut prev, &mut cur);
+                flag(j, Lanes::load(next).abs());
             }
             if rows.end == len {
-                flag(len - 1, Lanes::load(&after).abs(), &mut prev, &mut cur);
+                flag(len - 1, Lanes::load(&after).abs());
             }
         }
         for &(j, flags) in &tall[..count] {
