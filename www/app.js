@@ -94,6 +94,8 @@ let front;
 let current = null;
 /** True while a finished study's end is being shown (Results.revealTop): not yet idle. */
 let finishing = false;
+/** Whether a study runs or its end is still being shown: nothing may start another. */
+const studyBusy = () => current?.status === "running" || finishing;
 /** A report from an imported project file, on screen until the next study starts. */
 let imported = null;
 let lastStats = null;
@@ -226,7 +228,7 @@ function statusFor(run, p) {
 }
 
 async function startRun() {
-  if (current?.status === "running" || finishing || front?.busy) return;
+  if (studyBusy() || front?.busy) return;
   if (form.error) {
     form.focusError();
     return;
@@ -327,7 +329,7 @@ function restoreState() {
     lastValid = setup;
     autosave.schedule(setup);
   });
-  links = new Links({ core, form, notices, getBase: () => lastValid, isBusy: () => current?.status === "running" || finishing, root: $("share") });
+  links = new Links({ core, form, notices, getBase: () => lastValid, isBusy: studyBusy, root: $("share") });
   links.applyFromLocation();
 }
 
@@ -354,7 +356,7 @@ async function main() {
     // starts from that study's optima (search.starts), so none of them can get worse; the core
     // decides (search_longer_setup). A form the core refuses gets the longer search alone.
     searchLonger: (length) => {
-      if (current?.status === "running" || finishing || front?.busy) return;
+      if (studyBusy() || front?.busy) return;
       const s = getSetup();
       let next = { ...s, search: { ...(s.search ?? {}), length } };
       const report = reportOnScreen();

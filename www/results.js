@@ -133,11 +133,6 @@ export class Results {
     return this.#el.top;
   }
 
-  /** Scrolls the summary to the top of the window. */
-  showTop() {
-    this.#el.top.scrollIntoView({ block: "start" });
-  }
-
   /**
    * Brings the summary to the top of the window at a study's end without one long frame. Off
    * screen, the result blocks skip layout (`content-visibility: auto`), so a plain scroll lays
@@ -159,7 +154,7 @@ export class Results {
       await afterNextFrame();
     }
     if (!stillWanted()) return false;
-    this.showTop();
+    this.#el.top.scrollIntoView({ block: "start" });
     await afterNextFrame();
     return true;
   }
