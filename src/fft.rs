@@ -219,25 +219,37 @@ impl Synthesis {
         while len0 * 2 <= n && n / (len0 * 2) >= nonzero.max(1) {
             len0 *= 2;
         }
-        for (b, block) in out.chunks_exact_mut(len0 * ROW).enumerate() {
+        // Block `b` of `len0` rows holds input `bitrev[b len0]` on every row, or zeros
+        // (`None`).
+        let source = |b: usize| -> Option<&[f64]> {
             let r = self.bitrev[b * len0];
-            if r < nonzero {
-                let src = &coef[r * ROW..(r + 1) * ROW];
+            (r < nonzero).then(|| &coef[r * ROW..(r + 1) * ROW])
+        };
+        let stages = (n / len0).trailing_zeros();
+        if stages == 0 {
+            for (b, block) in out.chunks_exact_mut(len0 * ROW).enumerate() {
                 for row in block.chunks_exact_mut(ROW) {
-                    row.copy_from_slice(src);
+                    match source(b) {
+                        Some(x) => row.copy_from_slice(x),
+                        None => row.fill(0.0),
+                    }
                 }
-            } else {
-                block.fill(0.0);
             }
+            return;
         }
         // The stages left after the skipped ones. An odd count takes one stage alone; the
         // rest go two to a pass over the buffer: the pass holds the four rows two stages
         // combine and applies each row's two butterflies in the stage order, so every row
         // sees the very operations of one stage at a time, with half the memory traffic.
+        // The first pass reads its blocks' constant rows from `coef` itself.
         let mut len = len0 * 2;
-        if len <= n && (n / len0).trailing_zeros() % 2 == 1 {
-            self.stage_lanes(len, out);
+        if stages % 2 == 1 {
+            self.first_stage_lanes(len, out, |b| [source(2 * b), source(2 * b + 1)]);
             len *= 2;
+        } else {
+            let quarters = |b: usize| std::array::from_fn(|t| source(4 * b + t));
+            self.first_two_stages_lanes(len, out, quarters);
+            len *= 4;
         }
         while len * 2 <= n {
             self.two_stages_lanes(len, out);
@@ -245,25 +257,73 @@ impl Synthesis {
         }
     }
 
-    /// The radix-2 stage that combines blocks of `len / 2` into blocks of `len`, on every lane.
+    /// The radix-2 stage that combines blocks of `len / 2` into blocks of `len`, on every
+    /// lane, as the first stage left: each half of block `b` is a block whose rows are all
+    /// one input row, `halves(b)`, or zeros (`None`). The second half holds the larger input
+    /// indices, so it is the one that can be zero: then the block is its first half's row
+    /// throughout (`a ± 0 w`). Rows `0` and `half/2` take their twiddles 1 and `i` as a sum
+    /// and a difference.
     #[inline(always)]
-    fn stage_lanes(&self, len: usize, out: &mut [f64]) {
+    fn first_stage_lanes<'a>(
+        &self,
+        len: usize,
+        out: &mut [f64],
+        halves: impl Fn(usize) -> [Option<&'a [f64]>; 2],
+    ) {
         // Sizes are powers of two here, so the step is a shift (V8 left a division by `len`
         // inside the wasm loop).
         let (half, step) = (
             len / 2,
             1 << (self.n.trailing_zeros() - len.trailing_zeros()),
         );
-        for block in out.chunks_exact_mut(len * ROW) {
+        const ZERO: [f64; ROW] = [0.0; ROW];
+        for (bi, block) in out.chunks_exact_mut(len * ROW).enumerate() {
+            let [from_a, from_b] = halves(bi);
+            let (xa, xb) = (from_a.unwrap_or(&ZERO), from_b.unwrap_or(&ZERO));
+            if from_b.is_none() {
+                for row in block.chunks_exact_mut(ROW) {
+                    row.copy_from_slice(xa);
+                }
+                continue;
+            }
             let (lo, hi) = block.split_at_mut(half * ROW);
             let rows = lo.chunks_exact_mut(ROW).zip(hi.chunks_exact_mut(ROW));
-            for ((a, b), &w) in rows.zip(self.twiddle.iter().step_by(step)) {
+            for (k, ((a, b), &w)) in rows.zip(self.twiddle.iter().step_by(step)).enumerate() {
                 for part in 0..Row::PARTS {
-                    let (mut ra, mut rb) = (Row::load(a, part), Row::load(b, part));
-                    Row::butterfly(&mut ra, &mut rb, w);
+                    let (mut ra, mut rb) = (Row::load(xa, part), Row::load(xb, part));
+                    // One compare per row: this stage runs once per transform, and only for
+                    // sizes with an odd count of stages left.
+                    match Twiddle::of(k, half) {
+                        Twiddle::One => Row::add_sub(&mut ra, &mut rb),
+                        Twiddle::I => Row::add_sub_i(&mut ra, &mut rb),
+                        Twiddle::Other => Row::butterfly(&mut ra, &mut rb, w),
+                    }
                     ra.store(a, part);
                     rb.store(b, part);
                 }
+            }
+        }
+    }
+
+    /// [`Synthesis::two_stages_lanes`] as the first pass: each quarter of block `b` is a
+    /// block whose rows are all one input row, `quarters(b)`, or zeros (`None`).
+    #[inline(always)]
+    fn first_two_stages_lanes<'a>(
+        &self,
+        len: usize,
+        out: &mut [f64],
+        quarters: impl Fn(usize) -> [Option<&'a [f64]>; 4],
+    ) {
+        const ZERO: [f64; ROW] = [0.0; ROW];
+        for (bi, block) in out.chunks_exact_mut(2 * len * ROW).enumerate() {
+            let from = quarters(bi);
+            let rows = from.map(|x| x.unwrap_or(&ZERO));
+            // Quarters 1 and 3 hold the larger input indices (`N/2 + r`, `3N/4 + r` of the
+            // `N` blocks), so they are the ones that can be zero, 3 before 1.
+            match (from[1].is_none(), from[3].is_none()) {
+                (false, false) => self.pass_block::<false, false>(len, block, Some(rows)),
+                (false, true) => self.pass_block::<false, true>(len, block, Some(rows)),
+                _ => self.pass_block::<true, true>(len, block, Some(rows)),
             }
         }
     }
@@ -274,39 +334,198 @@ impl Synthesis {
     /// with `k + 2q`, twiddle `k n/2len`; `k + q` with `k + 3q`, twiddle `(k + q) n/2len`).
     #[inline(always)]
     fn two_stages_lanes(&self, len: usize, out: &mut [f64]) {
+        for block in out.chunks_exact_mut(2 * len * ROW) {
+            self.pass_block::<false, false>(len, block, None);
+        }
+    }
+
+    /// One block of `2 len` rows of [`Synthesis::two_stages_lanes`]. Its rows are read from
+    /// the block itself, or, with `from`, quarter `t`'s every row is `from[t]`; `Z1`, `Z3`:
+    /// quarter 1, 3 is zero. Rows `0` and `q/2` take their twiddles 1 and `i` as sums and
+    /// differences ([`Row::quad`]).
+    #[inline(always)]
+    fn pass_block<const Z1: bool, const Z3: bool>(
+        &self,
+        len: usize,
+        block: &mut [f64],
+        from: Option<[&[f64]; 4]>,
+    ) {
         let q = len / 2;
         // Sizes are powers of two here, so the steps are shifts (V8 left a division by `len`
         // inside the wasm loop).
         let step_b = 1 << (self.n.trailing_zeros() - 1 - len.trailing_zeros());
         let step_a = 2 * step_b;
-        for block in out.chunks_exact_mut(2 * len * ROW) {
-            let (first, second) = block.split_at_mut(len * ROW);
-            let (q0, q1) = first.split_at_mut(q * ROW);
-            let (q2, q3) = second.split_at_mut(q * ROW);
-            let rows = q0
-                .chunks_exact_mut(ROW)
-                .zip(q1.chunks_exact_mut(ROW))
-                .zip(q2.chunks_exact_mut(ROW).zip(q3.chunks_exact_mut(ROW)));
-            // Twiddles `k n/len` and `k n/2len`, walked rather than indexed.
-            let twiddles = self.twiddle.iter().step_by(step_a);
-            let twiddles = twiddles.zip(self.twiddle.iter().step_by(step_b));
-            for (((s0, s1), (s2, s3)), (&wa, &wb)) in rows.zip(twiddles) {
-                // The second butterfly's twiddle `(k + q) n/2len` is `k n/2len + n/4`: `i wb`
-                // exactly (see `new`), so it needs no registers of its own.
-                for part in 0..Row::PARTS {
-                    let (mut r0, mut r1) = (Row::load(s0, part), Row::load(s1, part));
-                    let (mut r2, mut r3) = (Row::load(s2, part), Row::load(s3, part));
-                    Row::butterfly(&mut r0, &mut r1, wa);
-                    Row::butterfly(&mut r2, &mut r3, wa);
-                    Row::butterfly(&mut r0, &mut r2, wb);
-                    Row::butterfly_i(&mut r1, &mut r3, wb);
-                    r0.store(s0, part);
-                    r1.store(s1, part);
-                    r2.store(s2, part);
-                    r3.store(s3, part);
-                }
+        let (first, second) = block.split_at_mut(len * ROW);
+        let (q0, q1) = first.split_at_mut(q * ROW);
+        let (q2, q3) = second.split_at_mut(q * ROW);
+        let mut quarters = [q0, q1, q2, q3];
+        // A closure here would not inherit the caller's target features (AVX2), so the
+        // rows at 1 and `i` go through a method of their own.
+        self.special_row::<Z1, Z3>(&mut quarters, 0, Twiddle::One, from, step_a, step_b);
+        if q < 2 {
+            return;
+        }
+        let mid = q / 2;
+        self.general_rows::<Z1, Z3>(&mut quarters, 1..mid, from, step_a, step_b);
+        self.special_row::<Z1, Z3>(&mut quarters, mid, Twiddle::I, from, step_a, step_b);
+        self.general_rows::<Z1, Z3>(&mut quarters, mid + 1..q, from, step_a, step_b);
+    }
+
+    /// Row `k` of a block's quarters in [`Synthesis::pass_block`], whose first-stage
+    /// twiddle is `first`.
+    #[inline(always)]
+    fn special_row<const Z1: bool, const Z3: bool>(
+        &self,
+        quarters: &mut [&mut [f64]; 4],
+        k: usize,
+        first: Twiddle,
+        from: Option<[&[f64]; 4]>,
+        step_a: usize,
+        step_b: usize,
+    ) {
+        let at = k * ROW..(k + 1) * ROW;
+        let (wa, wb) = (self.twiddle[k * step_a], self.twiddle[k * step_b]);
+        for part in 0..Row::PARTS {
+            let [q0, q1, q2, q3] = &mut *quarters;
+            let [s0, s1, s2, s3] = [q0, q1, q2, q3].map(|x| &mut x[at.clone()]);
+            let rows = match from {
+                Some([f0, f1, f2, f3]) => [
+                    Row::load(f0, part),
+                    Row::load(f1, part),
+                    Row::load(f2, part),
+                    Row::load(f3, part),
+                ],
+                None => [
+                    Row::load(s0, part),
+                    Row::load(s1, part),
+                    Row::load(s2, part),
+                    Row::load(s3, part),
+                ],
+            };
+            let [r0, r1, r2, r3] = Row::quad::<Z1, Z3>(rows, first, k == 0, wa, wb);
+            r0.store(s0, part);
+            r1.store(s1, part);
+            r2.store(s2, part);
+            r3.store(s3, part);
+        }
+    }
+
+    /// Rows `ks` of a block's quarters in [`Synthesis::pass_block`], none of them at a
+    /// twiddle of 1 or `i`.
+    #[inline(always)]
+    fn general_rows<const Z1: bool, const Z3: bool>(
+        &self,
+        quarters: &mut [&mut [f64]; 4],
+        ks: std::ops::Range<usize>,
+        from: Option<[&[f64]; 4]>,
+        step_a: usize,
+        step_b: usize,
+    ) {
+        let span = ks.start * ROW..ks.end * ROW;
+        let [q0, q1, q2, q3] = quarters;
+        let rows = q0[span.clone()]
+            .chunks_exact_mut(ROW)
+            .zip(q1[span.clone()].chunks_exact_mut(ROW))
+            .zip(
+                q2[span.clone()]
+                    .chunks_exact_mut(ROW)
+                    .zip(q3[span].chunks_exact_mut(ROW)),
+            );
+        // Twiddles `k n/len` and `k n/2len`, walked rather than indexed.
+        let twiddles = self.twiddle[ks.start * step_a..].iter().step_by(step_a);
+        let twiddles = twiddles.zip(self.twiddle[ks.start * step_b..].iter().step_by(step_b));
+        for (((s0, s1), (s2, s3)), (&wa, &wb)) in rows.zip(twiddles) {
+            // The second butterfly's twiddle `(k + q) n/2len` is `k n/2len + n/4`: `i wb`
+            // exactly (see `new`), so it needs no registers of its own.
+            for part in 0..Row::PARTS {
+                let rows = match from {
+                    Some([f0, f1, f2, f3]) => [
+                        Row::load(f0, part),
+                        Row::load(f1, part),
+                        Row::load(f2, part),
+                        Row::load(f3, part),
+                    ],
+                    None => [
+                        Row::load(s0, part),
+                        Row::load(s1, part),
+                        Row::load(s2, part),
+                        Row::load(s3, part),
+                    ],
+                };
+                let [r0, r1, r2, r3] = Row::quad::<Z1, Z3>(rows, Twiddle::Other, false, wa, wb);
+                r0.store(s0, part);
+                r1.store(s1, part);
+                r2.store(s2, part);
+                r3.store(s3, part);
             }
         }
+    }
+}
+
+/// What a butterfly's twiddle `e^{2πi k/(2 half)}` is: 1 at `k = 0` and `i` at a quarter
+/// turn (`2k = half`), where the product `b w` is `b` or `i b` up to the sign of a zero
+/// (`b·1 − 0` and `b·0 + b`), so the butterfly is a sum and a difference; any other.
+#[derive(Clone, Copy)]
+enum Twiddle {
+    One,
+    I,
+    Other,
+}
+
+impl Twiddle {
+    #[inline(always)]
+    fn of(k: usize, half: usize) -> Twiddle {
+        if k == 0 {
+            Twiddle::One
+        } else if 2 * k == half {
+            Twiddle::I
+        } else {
+            Twiddle::Other
+        }
+    }
+}
+
+impl Row {
+    /// The first stage's butterfly `a, b ← a ± b w` where `w` is `first`; `ZERO`: `b` is a
+    /// zero row.
+    #[inline(always)]
+    fn first_butterfly<const ZERO: bool>(a: &mut Row, b: &mut Row, first: Twiddle, w: Complex64) {
+        if ZERO {
+            *b = *a;
+            return;
+        }
+        match first {
+            Twiddle::One => Row::add_sub(a, b),
+            Twiddle::I => Row::add_sub_i(a, b),
+            Twiddle::Other => Row::butterfly(a, b, w),
+        }
+    }
+
+    /// The four butterflies of a two-stage pass on rows `k, k + q, k + 2q, k + 3q`: twiddle
+    /// `wa` (`first` says when it is 1 or `i`) for the first stage, `wb` and `i wb` for the
+    /// second (`k0`: `k = 0`, where `wb` is 1). A butterfly whose twiddle is 1 or `i` is a
+    /// sum and a difference, and one whose partner is a zero row (`Z1`, `Z3`: rows `k + q`,
+    /// `k + 3q` before the pass) leaves its row in both places. Each is equal in value to
+    /// the full butterfly: only the sign of a zero can differ, which no later sum, square
+    /// or comparison of a nonzero value sees.
+    #[inline(always)]
+    fn quad<const Z1: bool, const Z3: bool>(
+        [mut r0, mut r1, mut r2, mut r3]: [Row; 4],
+        first: Twiddle,
+        k0: bool,
+        wa: Complex64,
+        wb: Complex64,
+    ) -> [Row; 4] {
+        Row::first_butterfly::<Z1>(&mut r0, &mut r1, first, wa);
+        Row::first_butterfly::<Z3>(&mut r2, &mut r3, first, wa);
+        if k0 {
+            Row::add_sub(&mut r0, &mut r2);
+            Row::add_sub_i(&mut r1, &mut r3);
+        } else {
+            Row::butterfly(&mut r0, &mut r2, wb);
+            Row::butterfly_i(&mut r1, &mut r3, wb);
+        }
+        [r0, r1, r2, r3]
     }
 }
 
@@ -373,6 +592,32 @@ impl Row {
             b.0[LANES + l] = pi - tr[l];
         }
     }
+
+    /// `a, b ← a + b, a − b` on every lane: [`Row::butterfly`] with twiddle 1.
+    #[inline(always)]
+    fn add_sub(a: &mut Row, b: &mut Row) {
+        for l in 0..LANES {
+            let (pr, pi) = (a.0[l], a.0[LANES + l]);
+            let (br, bi) = (b.0[l], b.0[LANES + l]);
+            a.0[l] = pr + br;
+            a.0[LANES + l] = pi + bi;
+            b.0[l] = pr - br;
+            b.0[LANES + l] = pi - bi;
+        }
+    }
+
+    /// `a, b ← a + i b, a − i b` on every lane: [`Row::butterfly_i`] with twiddle 1.
+    #[inline(always)]
+    fn add_sub_i(a: &mut Row, b: &mut Row) {
+        for l in 0..LANES {
+            let (pr, pi) = (a.0[l], a.0[LANES + l]);
+            let (br, bi) = (b.0[l], b.0[LANES + l]);
+            a.0[l] = pr - bi;
+            a.0[LANES + l] = pi + br;
+            b.0[l] = pr + bi;
+            b.0[LANES + l] = pi - br;
+        }
+    }
 }
 
 /// [`Row`] in wasm `simd128`: part `h` is lanes `2h, 2h + 1`. Each f64x2 multiply, add and
@@ -433,6 +678,22 @@ impl Row {
         let [pr, pi] = a.0;
         a.0 = [f64x2_sub(pr, ti), f64x2_add(pi, tr)];
         b.0 = [f64x2_add(pr, ti), f64x2_sub(pi, tr)];
+    }
+
+    #[inline(always)]
+    fn add_sub(a: &mut Row, b: &mut Row) {
+        use core::arch::wasm32::{f64x2_add, f64x2_sub};
+        let ([pr, pi], [br, bi]) = (a.0, b.0);
+        a.0 = [f64x2_add(pr, br), f64x2_add(pi, bi)];
+        b.0 = [f64x2_sub(pr, br), f64x2_sub(pi, bi)];
+    }
+
+    #[inline(always)]
+    fn add_sub_i(a: &mut Row, b: &mut Row) {
+        use core::arch::wasm32::{f64x2_add, f64x2_sub};
+        let ([pr, pi], [br, bi]) = (a.0, b.0);
+        a.0 = [f64x2_sub(pr, bi), f64x2_add(pi, br)];
+        b.0 = [f64x2_add(pr, bi), f64x2_sub(pi, br)];
     }
 }
 
