@@ -108,6 +108,12 @@ mod imp {
             Mask(each(self.0, other.0, |a, b| f64x2_ge(a, b)))
         }
 
+        /// Bit `l` set where lane `l` is above `floor` and at least `prev` and `next`.
+        #[inline(always)]
+        pub fn peak_bits(self, floor: Lanes, prev: Lanes, next: Lanes) -> u32 {
+            self.gt(floor).and(self.ge(prev)).and(self.ge(next)).bits()
+        }
+
         #[inline(always)]
         pub fn eq(self, other: Lanes) -> Mask {
             Mask(each(self.0, other.0, |a, b| f64x2_eq(a, b)))
@@ -229,6 +235,38 @@ mod imp {
         #[inline(always)]
         pub fn ge(self, other: Lanes) -> Mask {
             Mask(from_fn(|l| self.0[l] >= other.0[l]))
+        }
+
+        /// Bit `l` set where lane `l` is above `floor` and at least `prev` and `next`. On
+        /// x86-64 with SSE2's compares and `movmskpd`, two lanes at a time (SSE2 is part of
+        /// x86-64, so no feature test): LLVM turned the portable masks into bytes and
+        /// shifted them together one lane at a time, in the window scan's busiest loop.
+        #[inline(always)]
+        pub fn peak_bits(self, floor: Lanes, prev: Lanes, next: Lanes) -> u32 {
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::arch::x86_64::*;
+                let mut bits = 0;
+                for h in 0..2 {
+                    let at = 2 * h..2 * h + 2;
+                    let [c, f, p, n] = [self, floor, prev, next].map(|x| x.0);
+                    // SAFETY: each load reads lanes `2h, 2h + 1` of a four-lane array, and
+                    // SSE2 is part of every x86-64 CPU.
+                    let m = unsafe {
+                        let c = _mm_loadu_pd(c[at.clone()].as_ptr());
+                        let above = _mm_cmpgt_pd(c, _mm_loadu_pd(f[at.clone()].as_ptr()));
+                        let after_prev = _mm_cmpge_pd(c, _mm_loadu_pd(p[at.clone()].as_ptr()));
+                        let before_next = _mm_cmpge_pd(c, _mm_loadu_pd(n[at].as_ptr()));
+                        _mm_movemask_pd(_mm_and_pd(_mm_and_pd(above, after_prev), before_next))
+                    };
+                    bits |= (m as u32) << (2 * h);
+                }
+                bits
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                self.gt(floor).and(self.ge(prev)).and(self.ge(next)).bits()
+            }
         }
 
         #[inline(always)]
@@ -393,5 +431,26 @@ mod tests {
             want(&|l| xs[l] >= zs[l] && (l == 1 || xs[l] > ys[l]))
         );
         assert_eq!(Mask::none().bits(), 0);
+    }
+
+    /// `peak_bits` is the scalar test `c > floor && c >= prev && c >= next` at bit `l`, for
+    /// every combination of the three comparisons in every lane, ties and NaN included.
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
+    fn peak_bits_is_the_scalar_peak_test_per_lane() {
+        let values = [-1.0, 0.0, 0.5, 1.0, 2.0, f64::NAN];
+        let pick = |i: usize, shift: u32| values[(i / 6usize.pow(shift)) % 6];
+        for i in 0..6usize.pow(4) {
+            let cur: [f64; 4] = std::array::from_fn(|l| pick(i, l as u32));
+            let floor: [f64; 4] = std::array::from_fn(|l| pick(i * 7 + l, 1));
+            let prev: [f64; 4] = std::array::from_fn(|l| pick(i * 13 + 3 * l, 2));
+            let next: [f64; 4] = std::array::from_fn(|l| pick(i * 29 + 5 * l, 3));
+            let want = (0..Lanes::WIDTH).fold(0, |b, l| {
+                let c = cur[l];
+                b | ((c > floor[l] && c >= prev[l] && c >= next[l]) as u32) << l
+            });
+            let [c, f, p, n] = [cur, floor, prev, next].map(|a| Lanes::load(&a));
+            assert_eq!(c.peak_bits(f, p, n), want, "case {i}");
+        }
     }
 }

@@ -133,6 +133,27 @@ fn the_fast_evaluator_matches_the_reference_at_the_corners_of_every_mode() {
     }
 }
 
+/// Wheels whose tyres or masses differ share no terms of the solve even where their
+/// suspensions are equal (left and right of an axle in symmetric mode, every wheel in
+/// uniform mode): with one right wheel's tyre stiffer and another right wheel heavier, the
+/// fast evaluator still agrees with the reference sum.
+#[test]
+fn equal_suspensions_on_unlike_wheels_still_match_the_reference() {
+    for mode in [Mode::Symmetric, Mode::Uniform] {
+        let mut setup = Setup::default();
+        setup.design.mode = mode;
+        let right: Vec<usize> = (0..setup.vehicle.wheels.len())
+            .filter(|&i| setup.vehicle.wheels[i].side() == trackride::vehicle::Side::Right)
+            .collect();
+        setup.vehicle.wheels[right[0]].tyre_stiffness_n_per_m *= 1.3;
+        setup.vehicle.wheels[right[2]].mass_kg *= 1.2;
+        let ev = Evaluator::new(&setup.vehicle, &setup.conditions, &setup.constraints).unwrap();
+        for a in corners(&setup) {
+            assert_agree(&ev, &a, None);
+        }
+    }
+}
+
 /// The steady state of a lone tone is `|Y| sin(ωt + φ)`: over a window of thousands of
 /// periods every grid peak ties, and the maximum is `|Y|`. Settling used to refine every one
 /// of them (about 70 000 per wheel, seconds a call); the proven ceiling stops it at once.

@@ -98,6 +98,10 @@ struct FixedTerms {
     rest: Vec<Complex64>,
     /// Tyre forcing `t q` (N).
     forcing: Vec<Complex64>,
+    /// Per wheel: the first wheel whose `rest` is the same at every harmonic, bit for bit
+    /// (the same tyre and wheel mass), so that with the same suspension the two share every
+    /// term of the solve but the forcing's.
+    like: Vec<usize>,
     /// `rest` and `forcing` again for the solve across harmonics: per block of [`LANES`]
     /// harmonics and per wheel, `[rest re; LANES] [rest im] [forcing re] [forcing im]`.
     /// Harmonics past the last pad their block and are never read back.
@@ -188,6 +192,7 @@ impl SteadyPlan {
             tyre: Vec::with_capacity(n * nw),
             rest: Vec::with_capacity(n * nw),
             forcing: Vec::with_capacity(n * nw),
+            like: Vec::new(),
             blocks: Vec::new(),
             omega_blocks: Vec::new(),
             aw_weight: Vec::with_capacity(n),
@@ -212,6 +217,17 @@ impl SteadyPlan {
                 fixed.forcing.push(t * q[i * n + k]);
             }
         }
+        let rest = &fixed.rest;
+        let same_rest = |i: usize, j: usize| {
+            (0..n).all(|k| {
+                let (a, b) = (rest[k * nw + i], rest[k * nw + j]);
+                (a.re.to_bits(), a.im.to_bits()) == (b.re.to_bits(), b.im.to_bits())
+            })
+        };
+        let like = (0..nw)
+            .map(|i| (0..i).find(|&j| same_rest(i, j)).unwrap_or(i))
+            .collect();
+        fixed.like = like;
         for kb in 0..n.div_ceil(LANES) {
             let lanes = |l: usize| (kb * LANES + l).min(n - 1);
             fixed
@@ -648,6 +664,13 @@ pub struct Workspace {
     /// Per wheel: `conj(d)/|d|²`, the wheel diagonal's inverse, for the block of harmonics
     /// in hand, `[re, im]`.
     inv: Vec<[Lanes; 2]>,
+    /// Per wheel, for the same block: `p = s/d` (its suspension's share of the wheel
+    /// diagonal), `[re, im]`, and the body block's coupling term `c = p (t − ω² m)`.
+    share: Vec<[Lanes; 4]>,
+    /// Per wheel: the first wheel with the same `rest` terms and the same suspension, bit
+    /// for bit, whose `inv` and `share` it takes instead of working them out again (its
+    /// own index if none before it).
+    twin: Vec<usize>,
     /// One group's window scan.
     scan: WindowScratch,
     /// The objective-only evaluation's periodic signals of the groups after the first.
@@ -945,12 +968,12 @@ impl SteadyPlan {
 
     /// The exact signal at the window's start (`end` 0) or end (`end` 1).
     fn edge_value(&self, end: usize, coef: &[Complex64]) -> f64 {
+        // The imaginary parts alone, added as `Σ p y` adds them (from zero, in harmonic
+        // order, each `Im(p y) = p.re y.im + p.im y.re`): the real parts never reach it.
         self.edge_phasors[end]
             .iter()
             .zip(coef)
-            .map(|(p, y)| p * y)
-            .sum::<Complex64>()
-            .im
+            .fold(0.0, |sum, (p, y)| sum + (p.re * y.im + p.im * y.re))
     }
 
     /// Every harmonic's solve by the Schur complement, [`LANES`] harmonics at a time (one
@@ -980,6 +1003,22 @@ impl SteadyPlan {
     fn solve_fast_body(&self, alloc: &Allocation, slot: &[usize], ws: &mut Workspace) -> Sums {
         let mut sums = Sums::default();
         ws.inv.resize(self.wheels, [Lanes::splat(0.0); 2]);
+        ws.share.resize(self.wheels, [Lanes::splat(0.0); 4]);
+        // Left and right of an axle share their suspension in symmetric mode (and every
+        // wheel in uniform mode): equal inputs give equal bits, so the division and the
+        // terms before the forcing are done once for them.
+        let (ks, cs) = (&alloc.ks_n_per_m, &alloc.cs_ns_per_m);
+        let like = &self.fixed.like;
+        ws.twin.clear();
+        ws.twin.extend((0..self.wheels).map(|i| {
+            (0..i)
+                .find(|&j| {
+                    like[j] == like[i]
+                        && ks[j].to_bits() == ks[i].to_bits()
+                        && cs[j].to_bits() == cs[i].to_bits()
+                })
+                .unwrap_or(i)
+        }));
         for kb in 0..self.fixed.omega_blocks.len() {
             self.solve_block(kb, alloc, slot, ws, &mut sums);
         }
@@ -1015,18 +1054,27 @@ impl SteadyPlan {
             let fx = &f.blocks[kb * nw + i];
             // Row `row` of the block: rest re, rest im, forcing re, forcing im.
             let x = |row: usize| Lanes::load(&fx[row * L..]);
-            let (ks, cs) = (Lanes::splat(alloc.ks_n_per_m[i]), alloc.cs_ns_per_m[i]);
             let b = f.lever[i].map(Lanes::splat);
-            let si = w * Lanes::splat(cs);
-            let dr = ks + x(0);
-            let di = si + x(1);
-            let scale = Lanes::splat(1.0) / (dr * dr + di * di);
-            let vr = dr * scale;
-            let vi = -di * scale;
-            let pr = ks * vr - si * vi;
-            let pi = ks * vi + si * vr;
-            let cr = pr * x(0) - pi * x(1);
-            let ci = pr * x(1) + pi * x(0);
+            let twin = ws.twin[i];
+            let [pr, pi, cr, ci] = if twin == i {
+                let (ks, cs) = (Lanes::splat(alloc.ks_n_per_m[i]), alloc.cs_ns_per_m[i]);
+                let si = w * Lanes::splat(cs);
+                let dr = ks + x(0);
+                let di = si + x(1);
+                let scale = Lanes::splat(1.0) / (dr * dr + di * di);
+                let vr = dr * scale;
+                let vi = -di * scale;
+                let pr = ks * vr - si * vi;
+                let pi = ks * vi + si * vr;
+                let cr = pr * x(0) - pi * x(1);
+                let ci = pr * x(1) + pi * x(0);
+                ws.inv[i] = [vr, vi];
+                ws.share[i] = [pr, pi, cr, ci];
+                [pr, pi, cr, ci]
+            } else {
+                ws.inv[i] = ws.inv[twin];
+                ws.share[twin]
+            };
             let fr = pr * x(2) - pi * x(3);
             let fi = pr * x(3) + pi * x(2);
             for e in 0..6 {
@@ -1037,7 +1085,6 @@ impl SteadyPlan {
                 rhs[2 * r] += fr * b[r];
                 rhs[2 * r + 1] += fi * b[r];
             }
-            ws.inv[i] = [vr, vi];
         }
         let count = L.min(nh - kb * L);
         let (ur, ui) = solve3_lanes(&a, &rhs);
@@ -1184,11 +1231,7 @@ impl SteadyPlan {
             let nexts =
                 window[(inner.start + 1) * LANES..(inner.end + 1) * LANES].chunks_exact(LANES);
             let mut flag = |j: usize, next: Lanes| {
-                let flags = cur
-                    .gt(floor_lanes)
-                    .and(cur.ge(prev))
-                    .and(cur.ge(next))
-                    .bits();
+                let flags = cur.peak_bits(floor_lanes, prev, next);
                 tall[count] = (j as u32, flags);
                 count += (flags != 0) as usize;
                 (prev, cur) = (cur, next);
