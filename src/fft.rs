@@ -221,9 +221,9 @@ impl Synthesis {
         }
         // Block `b` of `len0` rows holds input `bitrev[b len0]` on every row, or zeros
         // (`None`).
-        let source = |b: usize| -> Option<&[f64]> {
+        let source = |b: usize| -> Option<&[f64; ROW]> {
             let r = self.bitrev[b * len0];
-            (r < nonzero).then(|| &coef[r * ROW..(r + 1) * ROW])
+            (r < nonzero).then(|| coef[r * ROW..(r + 1) * ROW].try_into().expect("a row"))
         };
         let stages = (n / len0).trailing_zeros();
         if stages == 0 {
@@ -268,7 +268,7 @@ impl Synthesis {
         &self,
         len: usize,
         out: &mut [f64],
-        halves: impl Fn(usize) -> [Option<&'a [f64]>; 2],
+        halves: impl Fn(usize) -> [Option<&'a [f64; ROW]>; 2],
     ) {
         // Sizes are powers of two here, so the step is a shift (V8 left a division by `len`
         // inside the wasm loop).
@@ -312,7 +312,7 @@ impl Synthesis {
         &self,
         len: usize,
         out: &mut [f64],
-        quarters: impl Fn(usize) -> [Option<&'a [f64]>; 4],
+        quarters: impl Fn(usize) -> [Option<&'a [f64; ROW]>; 4],
     ) {
         const ZERO: [f64; ROW] = [0.0; ROW];
         for (bi, block) in out.chunks_exact_mut(2 * len * ROW).enumerate() {
@@ -348,7 +348,7 @@ impl Synthesis {
         &self,
         len: usize,
         block: &mut [f64],
-        from: Option<[&[f64]; 4]>,
+        from: Option<[&[f64; ROW]; 4]>,
     ) {
         let q = len / 2;
         // Sizes are powers of two here, so the steps are shifts (V8 left a division by `len`
@@ -379,7 +379,7 @@ impl Synthesis {
         quarters: &mut [&mut [f64]; 4],
         k: usize,
         first: Twiddle,
-        from: Option<[&[f64]; 4]>,
+        from: Option<[&[f64; ROW]; 4]>,
         step_a: usize,
         step_b: usize,
     ) {
@@ -417,7 +417,7 @@ impl Synthesis {
         &self,
         quarters: &mut [&mut [f64]; 4],
         ks: std::ops::Range<usize>,
-        from: Option<[&[f64]; 4]>,
+        from: Option<[&[f64; ROW]; 4]>,
         step_a: usize,
         step_b: usize,
     ) {
