@@ -1103,9 +1103,20 @@ impl SteadyPlan {
             let dr = (hr * vr - hi * vi).to_array();
             let di = (hr * vi + hi * vr).to_array();
             let at = ((slot[i] / L) * nh + kb * L) * ROW + slot[i] % L;
-            for l in 0..count {
-                ws.coef[at + l * ROW] = dr[l];
-                ws.coef[at + l * ROW + L] = di[l];
+            if count == L {
+                // A whole block: one bounds test for its four rows, not one per entry.
+                let rows: &mut [f64; 3 * ROW + L + 1] = (&mut ws.coef[at..at + 3 * ROW + L + 1])
+                    .try_into()
+                    .expect("four rows");
+                for l in 0..L {
+                    rows[l * ROW] = dr[l];
+                    rows[l * ROW + L] = di[l];
+                }
+            } else {
+                for l in 0..count {
+                    ws.coef[at + l * ROW] = dr[l];
+                    ws.coef[at + l * ROW + L] = di[l];
+                }
             }
             if i == 0 {
                 (z1, disp1) = ([zr.to_array(), zi.to_array()], [dr, di]);
