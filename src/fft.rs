@@ -187,9 +187,12 @@ impl Synthesis {
     ///
     /// Each lane sees the radix-2 butterflies of [`Synthesis::run`] in the same order, so a
     /// lane's bits do not depend on the SIMD width the loop compiles to (Rust never fuses a
-    /// multiply and an add). The first stages, whose partners are all zero inputs, are
-    /// skipped: a block of `2^s` outputs whose inputs `r + j n/2^s` are zero for `j ≥ 1` is
-    /// `x_r` throughout.
+    /// multiply and an add), and every platform gives the same bits. The first stages, whose
+    /// partners are all zero inputs, are skipped: a block of `2^s` outputs whose inputs
+    /// `r + j n/2^s` are zero for `j ≥ 1` is `x_r` throughout. Butterflies whose twiddle is 1
+    /// or `i`, or whose partner is a zero input, are a sum and a difference or a copy
+    /// (`Row::quad`): equal in value to [`Synthesis::run`]'s, where only the sign of a zero
+    /// can differ.
     pub fn run_lanes(&self, coef: &[f64], nonzero: usize, out: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         {
