@@ -782,6 +782,9 @@ mod tests {
             (2, 2),
             (4, 3),
             (16, 5),
+            // Quarter 1 of the first pass zero in some blocks, quarter 3 in more.
+            (16, 9),
+            (64, 40),
         ] {
             let plan = Synthesis::new(n);
             let x = |l: usize, k: usize| {
