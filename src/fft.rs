@@ -390,26 +390,8 @@ impl Synthesis {
         let (wa, wb) = (self.twiddle[k * step_a], self.twiddle[k * step_b]);
         for part in 0..Row::PARTS {
             let [q0, q1, q2, q3] = &mut *quarters;
-            let [s0, s1, s2, s3] = [q0, q1, q2, q3].map(|x| &mut x[at.clone()]);
-            let rows = match from {
-                Some([f0, f1, f2, f3]) => [
-                    Row::load(f0, part),
-                    Row::load(f1, part),
-                    Row::load(f2, part),
-                    Row::load(f3, part),
-                ],
-                None => [
-                    Row::load(s0, part),
-                    Row::load(s1, part),
-                    Row::load(s2, part),
-                    Row::load(s3, part),
-                ],
-            };
-            let [r0, r1, r2, r3] = Row::quad::<Z1, Z3>(rows, first, k == 0, wa, wb);
-            r0.store(s0, part);
-            r1.store(s1, part);
-            r2.store(s2, part);
-            r3.store(s3, part);
+            let rows = [q0, q1, q2, q3].map(|x| &mut x[at.clone()]);
+            Self::quad_in_place::<Z1, Z3>(rows, from, part, first, k == 0, wa, wb);
         }
     }
 
@@ -441,27 +423,46 @@ impl Synthesis {
             // The second butterfly's twiddle `(k + q) n/2len` is `k n/2len + n/4`: `i wb`
             // exactly (see `new`), so it needs no registers of its own.
             for part in 0..Row::PARTS {
-                let rows = match from {
-                    Some([f0, f1, f2, f3]) => [
-                        Row::load(f0, part),
-                        Row::load(f1, part),
-                        Row::load(f2, part),
-                        Row::load(f3, part),
-                    ],
-                    None => [
-                        Row::load(s0, part),
-                        Row::load(s1, part),
-                        Row::load(s2, part),
-                        Row::load(s3, part),
-                    ],
-                };
-                let [r0, r1, r2, r3] = Row::quad::<Z1, Z3>(rows, Twiddle::Other, false, wa, wb);
-                r0.store(s0, part);
-                r1.store(s1, part);
-                r2.store(s2, part);
-                r3.store(s3, part);
+                let rows = [&mut *s0, &mut *s1, &mut *s2, &mut *s3];
+                Self::quad_in_place::<Z1, Z3>(rows, from, part, Twiddle::Other, false, wa, wb);
             }
         }
+    }
+
+    /// Part `part` of four rows through [`Row::quad`], read from `from` when given (the
+    /// first pass) or from the rows themselves, and stored back into the rows. A method,
+    /// not a closure, so it keeps the caller's target features; `from`'s rows stay
+    /// fixed-size arrays, whose loads need no bounds test in wasm.
+    #[inline(always)]
+    fn quad_in_place<const Z1: bool, const Z3: bool>(
+        rows: [&mut [f64]; 4],
+        from: Option<[&[f64; ROW]; 4]>,
+        part: usize,
+        first: Twiddle,
+        k0: bool,
+        wa: Complex64,
+        wb: Complex64,
+    ) {
+        let [s0, s1, s2, s3] = rows;
+        let loaded = match from {
+            Some([f0, f1, f2, f3]) => [
+                Row::load(f0, part),
+                Row::load(f1, part),
+                Row::load(f2, part),
+                Row::load(f3, part),
+            ],
+            None => [
+                Row::load(s0, part),
+                Row::load(s1, part),
+                Row::load(s2, part),
+                Row::load(s3, part),
+            ],
+        };
+        let [r0, r1, r2, r3] = Row::quad::<Z1, Z3>(loaded, first, k0, wa, wb);
+        r0.store(s0, part);
+        r1.store(s1, part);
+        r2.store(s2, part);
+        r3.store(s3, part);
     }
 }
 
