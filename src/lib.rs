@@ -34,6 +34,9 @@ pub use error::InputError;
 #[cfg(target_arch = "wasm32")]
 pub mod web;
 
+#[cfg(target_arch = "wasm32")]
+mod aligned_alloc;
+
 // The unit tests marked for both suites run in a browser worker, as the integration tests do.
 #[cfg(all(test, target_arch = "wasm32"))]
 wasm_bindgen_test::wasm_bindgen_test_configure!(run_in_dedicated_worker);
