@@ -5,8 +5,10 @@
 //! coefficient and sample rows, the window samples) often starts 8 bytes off a 16-byte
 //! boundary, and then one in four of its `v128` loads and stores straddles a 64-byte cache
 //! line. Measured in one Chromium page, alternating builds, the steady evaluator ran 3–4 %
-//! faster with the large blocks aligned (its rate against the reference sum 4.32–4.38× against
-//! 4.19×). Natively the system allocator already aligns to 16 and the code is unchanged.
+//! faster with the large blocks aligned (medians 9 490 and 9 627/s against 9 196 and 9 255/s;
+//! its rate against the reference sum 4.39–4.44× against 4.15–4.20×); 64-byte alignment
+//! measured the same as 16. Natively the system allocator already aligns to 16 and the code
+//! is unchanged.
 //!
 //! Small blocks keep dlmalloc's own path: an over-aligned request takes its slower `memalign`,
 //! and no small block holds a lane buffer (`Lanes` vectors are 16-aligned by their type).
