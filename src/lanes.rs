@@ -23,6 +23,19 @@ pub struct Lanes(
 impl Lanes {
     /// Lanes in one value: [`LANES`], as many as a lane group of the FFT has.
     pub const WIDTH: usize = LANES;
+
+    /// Bit `l` set where lane `l` is above `floor` and at least `prev` and `next`.
+    #[inline(always)]
+    pub fn peak_bits(self, floor: Lanes, prev: Lanes, next: Lanes) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.peak_bits_sse2(floor, prev, next)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            self.gt(floor).and(self.ge(prev)).and(self.ge(next)).bits()
+        }
+    }
 }
 
 /// One flag per lane, from a comparison.
@@ -106,12 +119,6 @@ mod imp {
         #[inline(always)]
         pub fn ge(self, other: Lanes) -> Mask {
             Mask(each(self.0, other.0, |a, b| f64x2_ge(a, b)))
-        }
-
-        /// Bit `l` set where lane `l` is above `floor` and at least `prev` and `next`.
-        #[inline(always)]
-        pub fn peak_bits(self, floor: Lanes, prev: Lanes, next: Lanes) -> u32 {
-            self.gt(floor).and(self.ge(prev)).and(self.ge(next)).bits()
         }
 
         #[inline(always)]
@@ -237,36 +244,30 @@ mod imp {
             Mask(from_fn(|l| self.0[l] >= other.0[l]))
         }
 
-        /// Bit `l` set where lane `l` is above `floor` and at least `prev` and `next`. On
-        /// x86-64 with SSE2's compares and `movmskpd`, two lanes at a time (SSE2 is part of
-        /// x86-64, so no feature test): LLVM turned the portable masks into bytes and
-        /// shifted them together one lane at a time, in the window scan's busiest loop.
+        /// [`Lanes::peak_bits`] with SSE2's compares and `movmskpd`, two lanes at a time
+        /// (SSE2 is part of x86-64, so no feature test): LLVM turned the portable masks into
+        /// bytes and shifted them together one lane at a time, in the window scan's busiest
+        /// loop.
+        #[cfg(target_arch = "x86_64")]
         #[inline(always)]
-        pub fn peak_bits(self, floor: Lanes, prev: Lanes, next: Lanes) -> u32 {
-            #[cfg(target_arch = "x86_64")]
-            {
-                use std::arch::x86_64::*;
-                let mut bits = 0;
-                for h in 0..2 {
-                    let at = 2 * h..2 * h + 2;
-                    let [c, f, p, n] = [self, floor, prev, next].map(|x| x.0);
-                    // SAFETY: each load reads lanes `2h, 2h + 1` of a four-lane array, and
-                    // SSE2 is part of every x86-64 CPU.
-                    let m = unsafe {
-                        let c = _mm_loadu_pd(c[at.clone()].as_ptr());
-                        let above = _mm_cmpgt_pd(c, _mm_loadu_pd(f[at.clone()].as_ptr()));
-                        let after_prev = _mm_cmpge_pd(c, _mm_loadu_pd(p[at.clone()].as_ptr()));
-                        let before_next = _mm_cmpge_pd(c, _mm_loadu_pd(n[at].as_ptr()));
-                        _mm_movemask_pd(_mm_and_pd(_mm_and_pd(above, after_prev), before_next))
-                    };
-                    bits |= (m as u32) << (2 * h);
-                }
-                bits
+        pub(super) fn peak_bits_sse2(self, floor: Lanes, prev: Lanes, next: Lanes) -> u32 {
+            use std::arch::x86_64::*;
+            let mut bits = 0;
+            for h in 0..2 {
+                let at = 2 * h..2 * h + 2;
+                let [c, f, p, n] = [self, floor, prev, next].map(|x| x.0);
+                // SAFETY: each load reads lanes `2h, 2h + 1` of a four-lane array, and SSE2
+                // is part of every x86-64 CPU.
+                let m = unsafe {
+                    let c = _mm_loadu_pd(c[at.clone()].as_ptr());
+                    let above = _mm_cmpgt_pd(c, _mm_loadu_pd(f[at.clone()].as_ptr()));
+                    let after_prev = _mm_cmpge_pd(c, _mm_loadu_pd(p[at.clone()].as_ptr()));
+                    let before_next = _mm_cmpge_pd(c, _mm_loadu_pd(n[at].as_ptr()));
+                    _mm_movemask_pd(_mm_and_pd(_mm_and_pd(above, after_prev), before_next))
+                };
+                bits |= (m as u32) << (2 * h);
             }
-            #[cfg(not(target_arch = "x86_64"))]
-            {
-                self.gt(floor).and(self.ge(prev)).and(self.ge(next)).bits()
-            }
+            bits
         }
 
         #[inline(always)]
